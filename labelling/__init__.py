@@ -1,0 +1,1 @@
+"""Jupyter labelling app for boxes (door/text/sign) and room surfaces."""

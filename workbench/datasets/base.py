@@ -1,0 +1,134 @@
+"""The data set interface every loader returns: a sequence of samples.
+
+A :class:`Dataset` knows its annotations without decoding images (fast counts,
+training-set selection), and decodes an image only when a sample is indexed.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from workbench.annotation import Annotation, Sample
+
+__all__ = ["Dataset", "ListDataset"]
+
+
+class Dataset(Sequence[Sample]):
+    """Abstract data set: ``len(ds)``, ``ds[i] -> Sample``, ``ds.annotation(i)``.
+
+    Subclasses implement :meth:`__len__`, :meth:`annotation` and :meth:`image`.
+
+    Attributes
+    ----------
+    name : str
+        The spec string or folder it came from (for reports and provenance).
+    """
+
+    name: str = "dataset"
+
+    def __len__(self) -> int:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def annotation(self, index: int) -> Annotation:  # pragma: no cover - abstract
+        """The annotation of sample ``index`` (no image decoding)."""
+        raise NotImplementedError
+
+    def image(self, index: int) -> np.ndarray:  # pragma: no cover - abstract
+        """The ``(H, W, 3)`` uint8 RGB image of sample ``index``."""
+        raise NotImplementedError
+
+    def extras(self, index: int) -> dict[str, np.ndarray]:
+        """Dense ground truth beyond the annotation (depth, ...); empty by default."""
+        return {}
+
+    def __getitem__(self, index):  # type: ignore[override]
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        n = len(self)
+        if not -n <= index < n:
+            raise IndexError(f"sample index {index} out of range for {n} samples")
+        index %= n
+        return Sample(self.image(index), self.annotation(index), self.extras(index))
+
+    def __iter__(self) -> Iterator[Sample]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def annotations(self) -> list[Annotation]:
+        """All annotations, without decoding images."""
+        return [self.annotation(i) for i in range(len(self))]
+
+    @property
+    def classes(self) -> list[str]:
+        """Sorted class names that occur in the boxes."""
+        return sorted({b.label for a in self.annotations() for b in a.boxes})
+
+    def class_counts(self) -> Counter[str]:
+        return Counter(b.label for a in self.annotations() for b in a.boxes)
+
+    def subset(self, indices: Sequence[int]) -> Dataset:
+        """A view of some samples (e.g. a cross-validation fold)."""
+        return _Subset(self, list(indices))
+
+
+@dataclass
+class _Subset(Dataset):
+    parent: Dataset
+    indices: list[int]
+
+    def __post_init__(self) -> None:
+        self.name = f"{self.parent.name}[{len(self.indices)}]"
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def annotation(self, index: int) -> Annotation:
+        return self.parent.annotation(self.indices[index])
+
+    def image(self, index: int) -> np.ndarray:
+        return self.parent.image(self.indices[index])
+
+    def extras(self, index: int) -> dict[str, np.ndarray]:
+        return self.parent.extras(self.indices[index])
+
+
+@dataclass
+class ListDataset(Dataset):
+    """A data set held in memory, or with images produced by a callable.
+
+    Parameters
+    ----------
+    annotations_ : list of Annotation
+    images : list of ndarray, or callable ``index -> ndarray``
+    name : str
+
+    Examples
+    --------
+    >>> a = Annotation("a.png", 4, 3)
+    >>> ds = ListDataset([a], [np.zeros((3, 4, 3), np.uint8)], name="tiny")
+    >>> len(ds), ds[0].image.shape
+    (1, (3, 4, 3))
+    """
+
+    annotations_: list[Annotation]
+    images: list[np.ndarray] | Callable[[int], np.ndarray]
+    name: str = "memory"
+    extras_: list[dict[str, np.ndarray]] | None = field(default=None)
+
+    def __len__(self) -> int:
+        return len(self.annotations_)
+
+    def annotation(self, index: int) -> Annotation:
+        return self.annotations_[index]
+
+    def image(self, index: int) -> np.ndarray:
+        if callable(self.images):
+            return self.images(index)
+        return self.images[index]
+
+    def extras(self, index: int) -> dict[str, np.ndarray]:
+        return {} if self.extras_ is None else self.extras_[index]
