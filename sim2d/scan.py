@@ -30,7 +30,7 @@ class LaserScan:
     Examples
     --------
     >>> s = LaserScan(0.0, np.pi / 2, 0.12, 3.5, np.array([1.0, np.inf, 2.0, 0.5]))
-    >>> s.points().round(3).tolist()
+    >>> (s.points().round(3) + 0.0).tolist()
     [[1.0, 0.0], [-2.0, 0.0], [0.0, -0.5]]
     """
 
