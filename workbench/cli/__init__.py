@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "synth",
     "datasets",
     "evaluate",
+    "reproduce",
 )
 
 

@@ -1,0 +1,339 @@
+"""Scan-to-map matching: multi-resolution correlative search, then Gauss-Newton.
+
+The map is turned into a *likelihood field* (Thrun et al. 2005, 6.4): the
+distance from every cell to the nearest occupied cell. A scan is first placed by
+an exhaustive correlative search over a window of poses (Olson 2009) made fast by
+branch and bound on a max-pooled coarse field (the bound is exact: a coarse
+cell holds the best fine value under it), then refined below cell size by
+Gauss-Newton on the bilinearly interpolated distances (as Hector SLAM refines on
+an interpolated map, Kohlbrecher et al. 2011). The result carries the pose, a
+covariance from the Gauss-Newton normal matrix and two scores for acceptance tests.
+
+References
+----------
+.. [1] E. Olson, "Real-time correlative scan matching", ICRA 2009.
+.. [2] S. Kohlbrecher et al., "A flexible and scalable SLAM system with full 3D
+   motion estimation", SSRR 2011.
+.. [3] W. Hess et al., "Real-time loop closure in 2D LIDAR SLAM", ICRA 2016.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from sim2d.slam._match_kernels import bilinear_with_gradient, score_shifts
+from sim2d.slam.grid import OccupancyGrid
+from sim2d.slam.se2 import wrap_angle
+from workbench.errors import WorkbenchError
+
+__all__ = ["LikelihoodField", "MatchOptions", "MatchResult", "match_scan"]
+
+
+@dataclass
+class LikelihoodField:
+    """Distance and likelihood fields of an occupancy grid.
+
+    Attributes
+    ----------
+    distance_m : (rows, cols) float ndarray
+        Distance from each cell centre to the nearest occupied cell centre,
+        metres, clipped at ``max_distance_m``.
+    likelihood : (rows, cols) float32 ndarray
+        ``exp(-d^2 / (2 sigma^2))``, in [0, 1].
+    resolution_m : float
+    origin_xy : (2,) ndarray
+        As the grid's.
+    sigma_m : float
+    max_distance_m : float
+    """
+
+    distance_m: np.ndarray
+    likelihood: np.ndarray
+    resolution_m: float
+    origin_xy: np.ndarray
+    sigma_m: float
+    max_distance_m: float
+
+    @classmethod
+    def from_grid(
+        cls,
+        grid: OccupancyGrid,
+        *,
+        sigma_m: float = 0.05,
+        max_distance_m: float = 0.5,
+        occupied_threshold: float = 0.65,
+    ) -> LikelihoodField:
+        """Build the fields from the grid's occupied cells (probability above threshold)."""
+        occ = grid.occupied(occupied_threshold)
+        if occ.any():
+            d = ndimage.distance_transform_edt(~occ) * grid.resolution_m
+        else:
+            d = np.full(occ.shape, max_distance_m)
+        d = np.minimum(d, max_distance_m)
+        lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
+        return cls(d, lik, grid.resolution_m, grid.origin_xy.copy(), sigma_m, max_distance_m)
+
+    def to_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Float cell coordinates ``(row_f, col_f)`` of world points ``(..., 2)``."""
+        fc = (xy[..., 0] - self.origin_xy[0]) / self.resolution_m
+        fr = (xy[..., 1] - self.origin_xy[1]) / self.resolution_m
+        return fr, fc
+
+    def coarse(self, factor: int) -> np.ndarray:
+        """Max-pooled likelihood: cell ``(r, c)`` = max over ``[r, r+f) x [c, c+f)``."""
+        if factor <= 1:
+            return self.likelihood
+        pad = np.pad(self.likelihood, ((0, factor - 1), (0, factor - 1)))
+        # maximum_filter centres its window; origin shifts it to start at (r, c).
+        m = ndimage.maximum_filter(pad, size=factor, origin=-(factor // 2), mode="constant")
+        return np.ascontiguousarray(m[: self.likelihood.shape[0], : self.likelihood.shape[1]])
+
+
+@dataclass(frozen=True)
+class MatchOptions:
+    """Search window and refinement settings of :func:`match_scan`.
+
+    Attributes
+    ----------
+    linear_window_m : float
+        Half-width of the translation search window, metres (default 0.15).
+    angular_window_rad : float
+        Half-width of the rotation search window, radians (default 0.12).
+    angular_step_rad : float or None
+        Rotation step; None picks ``resolution / max range`` (about one cell of
+        motion at the farthest point), as Olson (2009) suggests.
+    coarse_factor : int
+        Cells per coarse cell for branch and bound (default 4; 1 disables).
+    gn_iterations : int
+        Gauss-Newton iterations after the search (default 10; 0 disables).
+    huber_m : float
+        Huber threshold on point-to-map distances, metres.
+    outlier_distance_m : float
+        Points farther than this from the map after the search are ignored by
+        Gauss-Newton, metres.
+    inlier_distance_m : float
+        Distance under which a point counts as an inlier for ``inlier_fraction``.
+    min_points : int
+        Fewer valid points than this make the match fail (``ok=False``).
+    """
+
+    linear_window_m: float = 0.15
+    angular_window_rad: float = 0.12
+    angular_step_rad: float | None = None
+    coarse_factor: int = 4
+    gn_iterations: int = 10
+    huber_m: float = 0.03
+    outlier_distance_m: float = 0.25
+    inlier_distance_m: float = 0.1
+    min_points: int = 20
+
+    def __post_init__(self) -> None:
+        if self.linear_window_m < 0 or self.angular_window_rad < 0:
+            raise WorkbenchError("MatchOptions: search windows must be >= 0")
+        if self.coarse_factor < 1:
+            raise WorkbenchError(f"MatchOptions: `coarse_factor` must be >= 1, "
+                                 f"got {self.coarse_factor}")
+
+
+@dataclass
+class MatchResult:
+    """Outcome of :func:`match_scan`.
+
+    Attributes
+    ----------
+    pose : (3,) ndarray
+        Best sensor pose ``(x, y, theta)`` in the map frame.
+    covariance : (3, 3) ndarray
+        Covariance of ``pose`` from the Gauss-Newton normal matrix (m^2, rad^2).
+    score : float
+        Mean likelihood of the points at ``pose`` (1 = every point on a wall).
+    search_score : float
+        Best mean likelihood found by the correlative search.
+    inlier_fraction : float
+        Fraction of points within ``inlier_distance_m`` of the map.
+    n_points : int
+        Points used.
+    ok : bool
+        False if there were too few points or the map was empty.
+    """
+
+    pose: np.ndarray
+    covariance: np.ndarray
+    score: float
+    search_score: float
+    inlier_fraction: float
+    n_points: int
+    ok: bool
+
+
+def _cells_under_rotations(field, pts, guess, thetas):
+    c, s = np.cos(guess[2] + thetas)[:, None], np.sin(guess[2] + thetas)[:, None]
+    x = guess[0] + c * pts[:, 0] - s * pts[:, 1]
+    y = guess[1] + s * pts[:, 0] + c * pts[:, 1]
+    fc = (x - field.origin_xy[0]) / field.resolution_m
+    fr = (y - field.origin_xy[1]) / field.resolution_m
+    return np.floor(fr).astype(np.int64), np.floor(fc).astype(np.int64)
+
+
+def _search(field: LikelihoodField, pts, guess, opt: MatchOptions, max_range: float):
+    res = field.resolution_m
+    step = opt.angular_step_rad or max(res / max(max_range, res), 1e-3)
+    n_t = int(np.ceil(opt.angular_window_rad / step))
+    thetas = step * np.arange(-n_t, n_t + 1)
+    rows, cols = _cells_under_rotations(field, pts, guess, thetas)
+    w = int(np.ceil(opt.linear_window_m / res))
+    k = opt.coarse_factor
+    fine = field.likelihood
+    if k <= 1 or w < k:
+        sc = score_shifts(fine, rows, cols, -w, -w, 2 * w + 1, 2 * w + 1, 1)
+        t, a, b = np.unravel_index(int(np.argmax(sc)), sc.shape)
+        return float(sc[t, a, b]), thetas[t], (-w + a) * res, (-w + b) * res
+    coarse = field.coarse(k)
+    n_blocks = int(np.ceil((2 * w + 1) / k))
+    bound = score_shifts(coarse, rows, cols, -w, -w, n_blocks, n_blocks, k)
+    order = np.argsort(bound, axis=None)[::-1]
+    best = (-1.0, 0.0, 0, 0)
+    for flat in order:
+        t, a, b = np.unravel_index(int(flat), bound.shape)
+        if bound[t, a, b] <= best[0]:
+            break
+        di0, dj0 = -w + k * a, -w + k * b
+        ni, nj = min(k, w - di0 + 1), min(k, w - dj0 + 1)
+        sc = score_shifts(fine, rows[t : t + 1], cols[t : t + 1], di0, dj0, ni, nj, 1)
+        _, aa, bb = np.unravel_index(int(np.argmax(sc)), sc.shape)
+        if sc[0, aa, bb] > best[0]:
+            best = (float(sc[0, aa, bb]), thetas[t], (di0 + aa) * res, (dj0 + bb) * res)
+    return best
+
+
+def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
+    """Gauss-Newton (with Huber weights) on the interpolated distance field."""
+    pose = pose.copy()
+    res = field.resolution_m
+    H = np.eye(3) * 1e-9
+    w = np.zeros(len(pts))
+    r = np.zeros(len(pts))
+    for it in range(max(opt.gn_iterations, 1)):
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
+        y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
+        fr, fc = field.to_cells(np.stack([x, y], axis=1))
+        r, gr, gc = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
+        gx, gy = gc / res, gr / res  # metres of distance per metre
+        w = np.where(r < opt.outlier_distance_m, 1.0, 0.0)
+        w *= np.where(r > opt.huber_m, opt.huber_m / np.maximum(r, 1e-12), 1.0)
+        if it == opt.gn_iterations or opt.gn_iterations == 0:
+            break
+        dth = gx * (-s * pts[:, 0] - c * pts[:, 1]) + gy * (c * pts[:, 0] - s * pts[:, 1])
+        J = np.stack([gx, gy, dth], axis=1)
+        H = (J * w[:, None]).T @ J
+        g = (J * w[:, None]).T @ r
+        if np.sum(w > 0) < 3:
+            break
+        try:
+            delta = -np.linalg.solve(H + 1e-6 * np.eye(3), g)
+        except np.linalg.LinAlgError:
+            break
+        delta[:2] = np.clip(delta[:2], -res, res)
+        delta[2] = np.clip(delta[2], -0.05, 0.05)
+        pose += delta
+        pose[2] = float(wrap_angle(pose[2]))
+        if np.abs(delta[:2]).max() < 1e-5 and abs(delta[2]) < 1e-6:
+            break
+    # Normal matrix at the final pose for the covariance.
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
+    y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
+    fr, fc = field.to_cells(np.stack([x, y], axis=1))
+    r, gr, gc = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
+    gx, gy = gc / res, gr / res
+    w = (r < opt.outlier_distance_m).astype(float)
+    dth = gx * (-s * pts[:, 0] - c * pts[:, 1]) + gy * (c * pts[:, 0] - s * pts[:, 1])
+    J = np.stack([gx, gy, dth], axis=1)
+    H = (J * w[:, None]).T @ J
+    n_in = max(int(w.sum()), 1)
+    sigma2 = max(float(np.sum(w * r**2)) / max(n_in - 3, 1), (0.25 * res) ** 2)
+    try:
+        cov = sigma2 * np.linalg.inv(H + 1e-9 * np.eye(3))
+    except np.linalg.LinAlgError:  # pragma: no cover - degenerate geometry
+        cov = np.eye(3)
+    return pose, cov, r
+
+
+def match_scan(
+    field: LikelihoodField | OccupancyGrid,
+    points: np.ndarray,
+    initial_pose: np.ndarray,
+    *,
+    options: MatchOptions | None = None,
+) -> MatchResult:
+    """Find the pose that lays scan points on the map.
+
+    Parameters
+    ----------
+    field : LikelihoodField or OccupancyGrid
+        The map (a grid is converted with default field settings).
+    points : (N, 2) array_like
+        Scan returns ``(x, y)`` in the sensor frame, metres
+        (:meth:`sim2d.scan.LaserScan.points`).
+    initial_pose : (3,) array_like
+        Guess ``(x, y, theta)`` of the sensor in the map frame, e.g. from odometry.
+    options : MatchOptions, optional
+
+    Returns
+    -------
+    MatchResult
+
+    Examples
+    --------
+    >>> from sim2d.slam.grid import rasterize_segments
+    >>> g = rasterize_segments([[0, 0, 4, 0], [4, 0, 4, 3], [4, 3, 0, 3], [0, 3, 0, 0]])
+    >>> t = np.linspace(0.1, 0.9, 40)[:, None]
+    >>> walls = np.vstack([t * [4, 0], [4, 0] + t * [0, 3], [0, 3] + t * [4, 0],
+    ...                    t * [0, 3]])  # points on the room's walls, world frame
+    >>> m = match_scan(g, walls - [2.0, 1.5], [2.06, 1.45, 0.02])  # true pose (2, 1.5, 0)
+    >>> (np.abs(m.pose - [2.0, 1.5, 0.0]) < [0.02, 0.02, 0.01]).tolist(), m.ok
+    ([True, True, True], True)
+    """
+    opt = options or MatchOptions()
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise WorkbenchError(f"match_scan: `points` must be (N, 2), got shape {pts.shape}")
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    guess = np.asarray(initial_pose, dtype=float)
+    if guess.shape != (3,) or not np.all(np.isfinite(guess)):
+        raise WorkbenchError(f"match_scan: `initial_pose` must be finite (3,), got {guess}")
+    if isinstance(field, OccupancyGrid):
+        field = LikelihoodField.from_grid(field)
+    fail = MatchResult(guess.copy(), np.eye(3), 0.0, 0.0, 0.0, len(pts), False)
+    if len(pts) < max(opt.min_points, 3) or float(field.likelihood.max(initial=0.0)) <= 0.0:
+        return fail
+    max_range = float(np.max(np.hypot(pts[:, 0], pts[:, 1])))
+    search_score, dth, dy, dx = _search(field, pts, guess, opt, max_range)
+    pose = np.array([guess[0] + dx, guess[1] + dy, float(wrap_angle(guess[2] + dth))])
+    if opt.gn_iterations > 0:
+        refined, cov, r = _refine(field, pts, pose, opt)
+        # Refinement must stay inside the cell it started in; else keep the search pose.
+        if np.hypot(*(refined[:2] - pose[:2])) <= 1.5 * field.resolution_m:
+            pose = refined
+        else:  # pragma: no cover - rare
+            pose, cov, r = _refine(field, pts, pose, MatchOptions(gn_iterations=0))
+    else:
+        pose, cov, r = _refine(field, pts, pose, opt)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
+    y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
+    fr, fc = field.to_cells(np.stack([x, y], axis=1))
+    lik, _, _ = bilinear_with_gradient(field.likelihood.astype(np.float64), fr, fc, 0.0)
+    return MatchResult(
+        pose=pose,
+        covariance=cov,
+        score=float(lik.mean()),
+        search_score=float(search_score),
+        inlier_fraction=float(np.mean(r < opt.inlier_distance_m)),
+        n_points=len(pts),
+        ok=True,
+    )

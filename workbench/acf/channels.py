@@ -1,0 +1,288 @@
+"""Aggregated channel features: LUV, normalised gradient magnitude, orientations.
+
+The ten channels of Dollár's ``chnsCompute`` with its defaults: the image in LUV
+(3), the gradient magnitude normalised by its local average (1) and the
+magnitude split into 6 hard orientation bins over [0, pi) (6), each aggregated
+as the mean over ``shrink x shrink`` blocks. Layout-prior channels (surface
+confidences) are aggregated the same way and appended.
+
+References
+----------
+.. [1] P. Dollár, R. Appel, S. Belongie, P. Perona, "Fast Feature Pyramids for
+   Object Detection", IEEE TPAMI 36(8), 2014, section 3 and appendix.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numba import njit
+
+from workbench.acf.options import ChannelOptions
+from workbench.errors import WorkbenchError
+from workbench.imageio import as_rgb_uint8
+
+__all__ = [
+    "conv_tri",
+    "rgb_to_luv",
+    "gradient_magnitude",
+    "gradient_histogram",
+    "aggregate",
+    "compute_channels",
+    "channel_names",
+    "channel_types",
+]
+
+
+def conv_tri(image: np.ndarray, radius: float) -> np.ndarray:
+    """Separable triangle filter (``convTri``) with symmetric borders.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, C) float32 ndarray
+    radius : float
+        ``r <= 1``: the 3-tap filter ``[1 p 1] / (2 + p)`` with
+        ``p = 12 / r / (r + 2) - 2``; ``r > 1``: the triangle of ``2 r + 1`` taps
+        (r rounded); 0 returns the input.
+
+    Returns
+    -------
+    (H, W) or (H, W, C) float32 ndarray
+
+    Examples
+    --------
+    >>> x = np.zeros((5, 5), np.float32); x[2, 2] = 1
+    >>> float(conv_tri(x, 2)[2, 2])  # centre tap (3/9)**2
+    0.1111111...
+    """
+    if radius <= 0:
+        return np.asarray(image, np.float32)
+    if radius <= 1:
+        p = 12.0 / radius / (radius + 2) - 2
+        kernel = np.array([1.0, p, 1.0]) / (2 + p)
+    else:
+        r = int(round(radius))
+        kernel = np.concatenate([np.arange(1, r + 2), np.arange(r, 0, -1)]).astype(float)
+        kernel /= kernel.sum()
+    k = kernel.astype(np.float32)
+    return cv2.sepFilter2D(np.asarray(image, np.float32), -1, k, k,
+                           borderType=cv2.BORDER_REFLECT)
+
+
+def rgb_to_luv(image: np.ndarray) -> np.ndarray:
+    """CIE LUV scaled as the toolbox does: ``L/270``, ``(u+88)/270``, ``(v+134)/270``.
+
+    Uses OpenCV's 8-bit conversion and maps its codes back to LUV units with a
+    lookup table (L, u, v quantised to 1/255 of their ranges).
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 ndarray, RGB
+
+    Returns
+    -------
+    (H, W, 3) float32 ndarray, each channel roughly in [0, 1]
+
+    Examples
+    --------
+    >>> luv = rgb_to_luv(np.full((1, 1, 3), 255, np.uint8))
+    >>> [round(float(v), 3) for v in luv[0, 0]]  # white: L=100, u=v=0
+    [0.37, 0.323, 0.495]
+    """
+    luv8 = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2Luv)
+    return cv2.LUT(luv8, _LUV_LUT)
+
+
+def _luv_lut() -> np.ndarray:
+    code = np.arange(256, dtype=np.float64)
+    lum = code * 100 / 255
+    u = code * 354 / 255 - 134
+    v = code * 262 / 255 - 140
+    lut = np.stack([lum, u + 88, v + 134], axis=-1) / 270
+    return np.ascontiguousarray(lut.reshape(1, 256, 3), dtype=np.float32)
+
+
+_LUV_LUT = _luv_lut()
+
+
+@njit(cache=True, nogil=True)
+def _grad_kernel(luv, n_orients):  # pragma: no cover - compiled
+    """Magnitude, (gx, gy) of the strongest colour channel and its orientation bin."""
+    h, w, _ = luv.shape
+    mag = np.empty((h, w), np.float32)
+    gxs = np.empty((h, w), np.float32)
+    gys = np.empty((h, w), np.float32)
+    bins = np.empty((h, w), np.int8)
+    # bin boundaries k pi / n (k = 1..n-1) as unit vectors; theta >= phi <=> cross >= 0
+    cs = np.empty(n_orients, np.float32)
+    sn = np.empty(n_orients, np.float32)
+    for k in range(n_orients):
+        cs[k] = np.cos(k * np.pi / n_orients)
+        sn[k] = np.sin(k * np.pi / n_orients)
+    for y in range(h):
+        y0 = max(y - 1, 0)
+        y1 = min(y + 1, h - 1)
+        for x in range(w):
+            x0 = max(x - 1, 0)
+            x1 = min(x + 1, w - 1)
+            best = np.float32(-1.0)
+            bx = np.float32(0.0)
+            by = np.float32(0.0)
+            for c in range(3):
+                gx = (luv[y, x1, c] - luv[y, x0, c]) * np.float32(0.5)
+                gy = (luv[y1, x, c] - luv[y0, x, c]) * np.float32(0.5)
+                m = gx * gx + gy * gy
+                if m > best:
+                    best = m
+                    bx = gx
+                    by = gy
+            mag[y, x] = np.sqrt(best)
+            gxs[y, x] = bx
+            gys[y, x] = by
+            if by < 0 or (by == 0 and bx < 0):
+                bx = -bx
+                by = -by
+            k = 0
+            while k + 1 < n_orients and cs[k + 1] * by - sn[k + 1] * bx >= 0:
+                k += 1
+            bins[y, x] = k
+    return mag, gxs, gys, bins
+
+
+def gradient_magnitude(
+    luv: np.ndarray, *, norm_rad: int = 5, norm_const: float = 0.005
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised gradient magnitude and orientation (``gradientMag``).
+
+    Central differences (one-sided at the border, halved as at the centre) on
+    each colour channel; at each pixel the channel of largest magnitude is kept.
+    The magnitude is divided by its ``convTri`` average of radius ``norm_rad``
+    plus ``norm_const``.
+
+    Parameters
+    ----------
+    luv : (H, W, 3) float32 ndarray
+    norm_rad, norm_const : normalisation radius (pixels) and constant
+
+    Returns
+    -------
+    M : (H, W) float32 ndarray, normalised magnitude
+    O : (H, W) float32 ndarray, orientation in [0, pi) radians
+
+    Examples
+    --------
+    >>> ramp = np.tile(np.arange(4, dtype=np.float32), (3, 1))[..., None].repeat(3, 2)
+    >>> m, o = gradient_magnitude(ramp, norm_rad=0)
+    >>> float(m[1, 1]), float(o[1, 1])
+    (1.0, 0.0)
+    """
+    mag, gx, gy, _ = _grad_kernel(np.ascontiguousarray(luv, dtype=np.float32), 6)
+    orient = np.arctan2(gy, gx)
+    orient[orient < 0] += np.float32(np.pi)
+    orient[orient >= np.pi] = 0
+    if norm_rad > 0:
+        mag = mag / (conv_tri(mag, norm_rad) + np.float32(norm_const))
+    return mag.astype(np.float32), orient
+
+
+def gradient_histogram(mag: np.ndarray, orient: np.ndarray, *, n_orients: int = 6) -> np.ndarray:
+    """Magnitude split into ``n_orients`` hard orientation bins (``gradientHist``).
+
+    Returns
+    -------
+    (H, W, n_orients) float32 ndarray; channel k holds the magnitude where the
+    orientation falls in ``[k pi / n, (k + 1) pi / n)`` and 0 elsewhere.
+    """
+    bins = np.minimum((orient * np.float32(n_orients / np.pi)).astype(np.int32), n_orients - 1)
+    out = np.zeros(mag.shape + (n_orients,), np.float32)
+    np.put_along_axis(out, bins[..., None], mag[..., None], axis=2)
+    return out
+
+
+def aggregate(channels: np.ndarray, shrink: int) -> np.ndarray:
+    """Block means over ``shrink x shrink`` pixels.
+
+    Parameters
+    ----------
+    channels : (H, W, C) float32 ndarray; H and W are cropped to multiples of shrink
+
+    Returns
+    -------
+    (H // shrink, W // shrink, C) float32 ndarray
+    """
+    if shrink == 1:
+        return channels
+    h, w = (channels.shape[0] // shrink), (channels.shape[1] // shrink)
+    c = channels[: h * shrink, : w * shrink]
+    return cv2.resize(c, (w, h), interpolation=cv2.INTER_AREA).reshape(h, w, -1)
+
+
+def compute_channels(
+    image: np.ndarray,
+    *,
+    options: ChannelOptions | None = None,
+    extra: np.ndarray | None = None,
+) -> np.ndarray:
+    """The aggregated channels of one image (``chnsCompute``).
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 ndarray, RGB (gray and RGBA are converted)
+    options : ChannelOptions
+    extra : (H, W, K) float32 ndarray, optional
+        Additional pixel channels (layout-prior confidences in [0, 1]),
+        aggregated like the others and appended.
+
+    Returns
+    -------
+    (C, H // shrink, W // shrink) float32 ndarray
+        Channel order: L, U, V, |grad|, the orientation bins, then ``extra``.
+
+    Examples
+    --------
+    >>> img = np.zeros((32, 24, 3), np.uint8); img[:, 12:] = 255
+    >>> chns = compute_channels(img)
+    >>> chns.shape
+    (10, 8, 6)
+    >>> bool(chns[3, :, 2:4].max() > chns[3, :, 0].max())  # the edge in |grad|
+    True
+    """
+    opts = options or ChannelOptions()
+    image = as_rgb_uint8(image)
+    h, w = image.shape[:2]
+    if h < opts.shrink or w < opts.shrink:
+        raise WorkbenchError(f"image must be at least {opts.shrink} pixels on each side, "
+                             f"got {w}x{h}")
+    luv = conv_tri(rgb_to_luv(image), opts.smooth)
+    mag, _, _, bins = _grad_kernel(luv, opts.n_orients)
+    if opts.norm_rad > 0:
+        mag = mag / (conv_tri(mag, opts.norm_rad) + np.float32(opts.norm_const))
+    hist = np.zeros(mag.shape + (opts.n_orients,), np.float32)
+    np.put_along_axis(hist, bins.astype(np.intp)[..., None], mag[..., None], axis=2)
+    parts = [luv, mag[..., None], hist]
+    if extra is not None:
+        extra = np.asarray(extra, np.float32)
+        if extra.ndim == 2:
+            extra = extra[..., None]
+        if extra.shape[:2] != (h, w):
+            raise WorkbenchError(f"extra channels must be {h}x{w}, got {extra.shape[:2]}")
+        parts.append(extra)
+    full = np.concatenate(parts, axis=2)
+    agg = aggregate(full, opts.shrink)
+    return np.ascontiguousarray(agg.transpose(2, 0, 1))
+
+
+def channel_names(options: ChannelOptions | None = None, n_extra: int = 0) -> list[str]:
+    """Names of the channels in :func:`compute_channels` order."""
+    opts = options or ChannelOptions()
+    step = 180 / opts.n_orients
+    names = ["L", "U", "V", "|grad|"]
+    names += [f"orient {k * step:.0f}-{(k + 1) * step:.0f} deg" for k in range(opts.n_orients)]
+    names += [f"prior {k}" for k in range(n_extra)]
+    return names
+
+
+def channel_types(options: ChannelOptions | None = None, n_extra: int = 0) -> np.ndarray:
+    """Channel type per channel (0 colour, 1 magnitude, 2 orientation, 3 prior)."""
+    opts = options or ChannelOptions()
+    return np.array([0, 0, 0, 1] + [2] * opts.n_orients + [3] * n_extra, np.int64)

@@ -1,0 +1,269 @@
+"""Options of the ACF detector, with the names and defaults of Dollár's toolbox.
+
+Each option is documented once, beside its default (``chnsCompute.m``,
+``chnsPyramid.m``, ``acfTrain.m`` of Piotr Dollár's Matlab toolbox). Calling
+with no options gives the defaults; :func:`dataclasses.asdict` of the options is
+written into every model file so a model keeps the options that made it.
+
+References
+----------
+.. [1] P. Dollár, R. Appel, S. Belongie, P. Perona, "Fast Feature Pyramids for
+   Object Detection", IEEE TPAMI 36(8), 2014.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from workbench.errors import WorkbenchError
+
+__all__ = ["ChannelOptions", "PyramidOptions", "AcfOptions", "PRIOR_MODES", "options_from_dict"]
+
+#: The three ways of using the room layout (thesis 5.3.2 and ours).
+PRIOR_MODES: tuple[str, ...] = ("raw", "overlay", "prior")
+
+
+@dataclass(frozen=True)
+class ChannelOptions:
+    """The ten aggregated channels of ``chnsCompute`` (LUV, |grad|, 6 orientations).
+
+    Attributes
+    ----------
+    shrink : int
+        Aggregation block size in pixels (4): channels are block means over
+        ``shrink x shrink`` pixels.
+    smooth : float
+        ``convTri`` radius applied to the LUV image before gradients (1).
+    norm_rad : int
+        ``convTri`` radius of the gradient-magnitude normalisation (5).
+    norm_const : float
+        Constant added to the smoothed magnitude in the normalisation (0.005).
+    n_orients : int
+        Number of orientation bins over [0, pi), hard binning (6).
+    """
+
+    shrink: int = 4
+    smooth: float = 1.0
+    norm_rad: int = 5
+    norm_const: float = 0.005
+    n_orients: int = 6
+
+    def __post_init__(self) -> None:
+        _check(self.shrink in (1, 2, 4, 8), "shrink must be 1, 2, 4 or 8", self.shrink)
+        _check(self.smooth >= 0, "smooth must be >= 0", self.smooth)
+        _check(self.norm_rad >= 0, "norm_rad must be >= 0", self.norm_rad)
+        _check(self.norm_const > 0, "norm_const must be > 0", self.norm_const)
+        _check(1 <= self.n_orients <= 12, "n_orients must be in 1..12", self.n_orients)
+
+    @property
+    def n_channels(self) -> int:
+        """3 LUV + 1 magnitude + ``n_orients`` orientation channels."""
+        return 4 + self.n_orients
+
+
+@dataclass(frozen=True)
+class PyramidOptions:
+    """The fast feature pyramid of ``chnsPyramid``.
+
+    Attributes
+    ----------
+    n_per_oct : int
+        Scales per octave (8).
+    n_oct_up : int
+        Octaves computed above the original scale (0); 1 finds objects half the
+        model size.
+    n_approx : int
+        Approximated scales between exact ones (7 = exact at octaves only;
+        0 = every scale exact).
+    lambdas : tuple of float or None
+        Power-law exponents (colour, magnitude, orientations, layout prior) of the
+        approximation ``f(I_s) = f(I) s^-lambda``; None = fitted on the training
+        images with :func:`~workbench.acf.pyramid.estimate_lambdas` (``chnsScaling``).
+    smooth : float
+        ``convTri`` radius applied to every scale after aggregation (1).
+    """
+
+    n_per_oct: int = 8
+    n_oct_up: int = 0
+    n_approx: int = 7
+    lambdas: tuple[float, ...] | None = None
+    smooth: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check(self.n_per_oct >= 1, "n_per_oct must be >= 1", self.n_per_oct)
+        _check(self.n_oct_up in (0, 1), "n_oct_up must be 0 or 1", self.n_oct_up)
+        _check(self.n_approx >= 0, "n_approx must be >= 0", self.n_approx)
+        _check(self.smooth >= 0, "smooth must be >= 0", self.smooth)
+        if self.lambdas is not None:
+            object.__setattr__(self, "lambdas", tuple(float(v) for v in self.lambdas))
+
+
+@dataclass(frozen=True)
+class AcfOptions:
+    """Training and detection options of ``acfTrain`` / ``acfDetect``.
+
+    Attributes
+    ----------
+    channels : ChannelOptions
+    pyramid : PyramidOptions
+    object_training_size : int or None
+        Side of a square of the model's area in pixels (the ``model_ds`` of each
+        aspect model has this area); None = from the training boxes (the 20th
+        percentile of ``sqrt(w h)`` clipped to [24, 64]).
+    model_ds : tuple (h, w) or None
+        Fix one model size in pixels for every class (then ``n_shapes`` = 1).
+    model_ds_pad_frac : float
+        Context around the object on each side as a fraction of ``model_ds``
+        (``model_ds_pad`` = ``model_ds`` + 2 * frac * ``model_ds``, rounded up to
+        ``shrink``); the toolbox's pedestrian model is 100x41 in 128x64 (0.14).
+    n_shapes : int or None
+        Aspect-ratio models per class, clustered (k-means on log w/h) from the
+        training boxes; None = 1, 2 or 3 from the spread of the aspects.
+    stride : int
+        Window step in pixels (4), a multiple of ``shrink``.
+    casc_thr : float
+        Constant soft-cascade threshold (-1).
+    casc_cal : float
+        Added to every leaf after training (``acfModify`` ``cascCal``, 0.005).
+    n_weak : tuple of int
+        Weak learners per training stage (32, 128, 512, 2048); one stage each,
+        with hard-negative mining between stages.
+    n_pos : int or None
+        Maximum positives per model (None = all).
+    n_neg : int
+        Negatives sampled or mined per stage and model (5000).
+    n_acc_neg : int
+        Maximum negatives accumulated over stages (10000).
+    n_per_neg : int
+        Maximum negatives per image per stage (25).
+    tree_depth : int
+        Depth of the decision trees (2).
+    frac_ftrs : float
+        Fraction of features tried at each tree node (1).
+    n_bins : int
+        Quantisation bins of the features (256).
+    flip : bool
+        Add mirrored positives (True).
+    min_box_px : float
+        Boxes with width or height under this are skipped (8), with a warning.
+    nms_overlap : float
+        Greedy NMS suppression overlap, intersection over the smaller area (0.65).
+    max_detections : int
+        Maximum boxes returned per class and image after NMS (100).
+    """
+
+    channels: ChannelOptions = field(default_factory=ChannelOptions)
+    pyramid: PyramidOptions = field(default_factory=PyramidOptions)
+    object_training_size: int | None = None
+    model_ds: tuple[int, int] | None = None
+    model_ds_pad_frac: float = 0.15
+    n_shapes: int | None = None
+    stride: int = 4
+    casc_thr: float = -1.0
+    casc_cal: float = 0.005
+    n_weak: tuple[int, ...] = (32, 128, 512, 2048)
+    n_pos: int | None = None
+    n_neg: int = 5000
+    n_acc_neg: int = 10000
+    n_per_neg: int = 25
+    tree_depth: int = 2
+    frac_ftrs: float = 1.0
+    n_bins: int = 256
+    flip: bool = True
+    min_box_px: float = 8.0
+    nms_overlap: float = 0.65
+    max_detections: int = 100
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
+        if self.model_ds is not None:
+            object.__setattr__(self, "model_ds", tuple(int(v) for v in self.model_ds))
+            _check(len(self.model_ds) == 2 and min(self.model_ds) >= 2 * self.channels.shrink,
+                   "model_ds must be (h, w) with both >= 2 * shrink", self.model_ds)
+        _check(len(self.n_weak) >= 1 and min(self.n_weak) >= 1,
+               "n_weak must be a non-empty tuple of positive counts", self.n_weak)
+        _check(self.stride % self.channels.shrink == 0 and self.stride > 0,
+               "stride must be a positive multiple of shrink", self.stride)
+        _check(self.object_training_size is None or self.object_training_size >= 8,
+               "object_training_size must be >= 8 pixels", self.object_training_size)
+        _check(self.n_shapes is None or 1 <= self.n_shapes <= 8, "n_shapes must be in 1..8",
+               self.n_shapes)
+        _check(self.tree_depth == 2, "tree_depth must be 2 (depth-2 trees)", self.tree_depth)
+        _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
+        _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
+        _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,
+               "n_neg must be >= 1 and n_acc_neg >= n_neg", (self.n_neg, self.n_acc_neg))
+        _check(0 < self.nms_overlap <= 1, "nms_overlap must be in (0, 1]", self.nms_overlap)
+        _check(self.model_ds_pad_frac >= 0, "model_ds_pad_frac must be >= 0",
+               self.model_ds_pad_frac)
+
+    @classmethod
+    def from_matlab(
+        cls,
+        *,
+        num_stages: int = 3,
+        object_training_size: int | tuple[int, int] | None = None,
+        negative_samples_factor: float = 5.0,
+        max_weak_learners: int = 2048,
+        n_pos: int | None = None,
+        **kwargs: Any,
+    ) -> AcfOptions:
+        """Options from MATLAB's ``trainACFObjectDetector`` names.
+
+        ``num_stages`` stages whose weak-learner counts grow by 4 up to
+        ``max_weak_learners``; ``negative_samples_factor`` x the number of
+        positives (``n_pos``, default 1000) negatives per stage; a tuple
+        ``object_training_size`` (h, w) fixes ``model_ds``.
+
+        Examples
+        --------
+        >>> AcfOptions.from_matlab(num_stages=3, max_weak_learners=2048).n_weak
+        (128, 512, 2048)
+        """
+        _check(num_stages >= 1, "num_stages must be >= 1", num_stages)
+        n_weak = tuple(max(1, max_weak_learners // 4 ** (num_stages - 1 - i))
+                       for i in range(num_stages))
+        n_neg = int(round(negative_samples_factor * (n_pos or 1000)))
+        extra: dict[str, Any] = {"n_weak": n_weak, "n_neg": n_neg, "n_acc_neg": 2 * n_neg,
+                                 "n_pos": n_pos}
+        if isinstance(object_training_size, tuple | list):
+            extra["model_ds"] = tuple(object_training_size)
+        elif object_training_size is not None:
+            extra["object_training_size"] = int(object_training_size)
+        extra.update(kwargs)
+        return cls(**extra)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (``dataclasses.asdict``)."""
+        return asdict(self)
+
+
+def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOptions:
+    """Rebuild :class:`AcfOptions` from :meth:`AcfOptions.to_dict`; unknown keys are errors."""
+    data = dict(data)
+    ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
+    py = dict(data.pop("pyramid", {}) or {})
+    if py.get("lambdas") is not None:
+        py["lambdas"] = tuple(py["lambdas"])
+    py_o = _build(PyramidOptions, py, path)
+    for key in ("n_weak", "model_ds"):
+        if data.get(key) is not None:
+            data[key] = tuple(data[key])
+    return _build(AcfOptions, {**data, "channels": ch, "pyramid": py_o}, path)
+
+
+def _build(cls, data: dict[str, Any], path: str | None):
+    names = {f.name for f in fields(cls)}
+    for key in data:
+        if key not in names:
+            hint = difflib.get_close_matches(key, names, n=1)
+            more = f"; did you mean {hint[0]!r}?" if hint else ""
+            raise WorkbenchError(f"unknown {cls.__name__} option {key!r}{more}", path=path)
+    return cls(**data)
+
+
+def _check(ok: bool, message: str, value: Any) -> None:
+    if not ok:
+        raise WorkbenchError(f"{message}, got {value!r}")

@@ -1,0 +1,163 @@
+"""The experiments of the thesis's chapter 6 as task lists, at full or quick size.
+
+=====================  =============================================  ==================
+experiment             thesis                                         sizes (train/test)
+=====================  =============================================  ==================
+feature_extractors     6.2.1: labels propagated by a point tracker     130 / 50
+                       seeded by Min. Eigenvalue, Harris, SURF
+training_size          6.2.2: 130, 170, 300, 900 training images       N / 50
+scene_analysis         6.3: doors fully / partially visible, text +    900/300, 500/150
+                       signs; layout prior modes raw, overlay, prior
+real_data              ours: the same comparison on real data sets,   k-fold
+                       cross-validated
+=====================  =============================================  ==================
+
+Where the thesis labelled its training images with Harris-seeded propagation,
+experiments 2 and 3 use the renderer's exact labels; experiment 1 measures what
+propagation costs separately.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from workbench.errors import WorkbenchError
+from workbench.experiments.detection import train_and_evaluate
+from workbench.experiments.parallel import Task
+from workbench.experiments.propagation import DETECTORS, propagate_train_and_evaluate
+
+__all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_indices"]
+
+EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
+PRIORS = ("raw", "overlay", "prior")
+
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    """Sizes and seeds of one reproduction run.
+
+    Attributes
+    ----------
+    quick : bool
+        Small sizes for CI and a first look (every experiment still runs).
+    seed : int
+        Seed of the training data; test data use ``seed + 1000``.
+    experiments : tuple of str
+        Which of :data:`EXPERIMENTS` to run.
+    real : tuple of str
+        Dataset specs of real data for the ``real_data`` experiment.
+    folds : int
+        Cross-validation folds for real data.
+    width, height : int
+        Size of the synthetic images (the thesis's 640 x 480).
+    acf : dict
+        :class:`workbench.acf.AcfOptions` overrides for every detector.
+    """
+
+    quick: bool = False
+    seed: int = 0
+    experiments: tuple[str, ...] = EXPERIMENTS
+    real: tuple[str, ...] = ()
+    folds: int = 3
+    width: int = 640
+    height: int = 480
+    acf: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        import difflib
+
+        for e in self.experiments:
+            if e not in EXPERIMENTS:
+                hint = difflib.get_close_matches(e, EXPERIMENTS, n=1)
+                raise WorkbenchError(
+                    f"unknown experiment {e!r}"
+                    + (f"; did you mean {hint[0]!r}?" if hint else "")
+                    + f" (choose from {', '.join(EXPERIMENTS)})")
+        if self.folds < 2:
+            raise WorkbenchError(f"folds must be >= 2, got {self.folds}")
+
+    @property
+    def sizes(self) -> dict[str, Any]:
+        if self.quick:
+            return {"fe_sequences": 4, "fe_frames": 8, "fe_test": 16,
+                    "train_sizes": (16, 24, 40, 64), "ts_test": 16,
+                    "doors": (64, 24), "text_sign": (64, 24), "real_max": 60}
+        return {"fe_sequences": 13, "fe_frames": 10, "fe_test": 50,
+                "train_sizes": (130, 170, 300, 900), "ts_test": 50,
+                "doors": (900, 300), "text_sign": (500, 150), "real_max": None}
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _synth(preset: str, n: int, seed: int, o: ReproduceOptions, **extra: Any) -> str:
+    q = "&".join([f"n={n}", f"seed={seed}", f"width={o.width}", f"height={o.height}"]
+                 + [f"{k}={v}" for k, v in extra.items()])
+    return f"synth:{preset}?{q}"
+
+
+def kfold_indices(n: int, folds: int, seed: int) -> list[tuple[list[int], list[int]]]:
+    """Shuffled k-fold splits ``(train, test)`` of ``range(n)``."""
+    order = np.random.default_rng(seed).permutation(n)
+    parts = np.array_split(order, folds)
+    return [(sorted(int(i) for j, p in enumerate(parts) if j != k for i in p),
+             sorted(int(i) for i in parts[k])) for k in range(folds)]
+
+
+def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
+    """Task lists per experiment: ``{experiment: [(row name, Task), ...]}``."""
+    s, acf, seed, test_seed = o.sizes, dict(o.acf), o.seed, o.seed + 1000
+    out: dict[str, list[tuple[str, Task]]] = {}
+    if "feature_extractors" in o.experiments:
+        n = s["fe_sequences"] * s["fe_frames"]
+        seq = _synth("corridor", n, seed, o, frames_per_sequence=s["fe_frames"])
+        test = _synth("doors", s["fe_test"], test_seed, o, visibility="full")
+        out["feature_extractors"] = [
+            (d, Task("propagate", propagate_train_and_evaluate,
+                     dict(sequences=seq, test=test, detector=d, classes=["door"], acf=acf,
+                          seed=seed)))
+            for d in ("exact", *DETECTORS)]
+    if "training_size" in o.experiments:
+        test = _synth("doors", s["ts_test"], test_seed, o, visibility="full")
+        out["training_size"] = [
+            (str(n), Task("detect", train_and_evaluate,
+                          dict(train=_synth("doors", n, seed, o, visibility="full"), test=test,
+                               classes=["door"], prior="raw", acf=acf, seed=seed)))
+            for n in s["train_sizes"]]
+    if "scene_analysis" in o.experiments:
+        rows = []
+        cases = {
+            "doors-full": ("doors", s["doors"], ["door"], {"visibility": "full"}),
+            "doors-partial": ("doors", s["doors"], ["door"], {"visibility": "partial"}),
+            "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {}),
+        }
+        for case, (preset, (ntr, nte), classes, extra) in cases.items():
+            train = _synth(preset, ntr, seed, o, **extra)
+            test = _synth(preset, nte, test_seed, o, **extra)
+            for prior in PRIORS:
+                rows.append((f"{case}/{prior}", Task(
+                    "detect", train_and_evaluate,
+                    dict(train=train, test=test, classes=classes, prior=prior, acf=acf,
+                         seed=seed))))
+        out["scene_analysis"] = rows
+    if "real_data" in o.experiments and o.real:
+        from workbench.datasets import load
+
+        rows = []
+        for spec in o.real:
+            ds = load(spec)
+            n = len(ds) if s["real_max"] is None else min(len(ds), s["real_max"])
+            classes = ds.classes
+            if not classes:
+                raise WorkbenchError(f"real data set {spec!r} has no labelled boxes")
+            for k, (tr, te) in enumerate(kfold_indices(n, o.folds, seed)):
+                for prior in PRIORS:
+                    rows.append((f"{spec}/{prior}/fold{k}", Task(
+                        "detect", train_and_evaluate,
+                        dict(train=spec, test=spec, classes=classes, prior=prior, acf=acf,
+                             seed=seed, train_indices=tr, test_indices=te))))
+        out["real_data"] = rows
+    return out

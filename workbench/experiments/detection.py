@@ -1,0 +1,133 @@
+"""One detection task: train an ACF detector on one data set, evaluate it on another.
+
+Every thesis experiment is a set of these tasks with different training data,
+sizes and layout-prior modes. A task takes and returns plain JSON values, so it
+can be cached by its configuration and run in another process or on a Dask
+worker.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from workbench.annotation import Annotation, Box
+from workbench.datasets.base import Dataset, ListDataset
+
+__all__ = ["train_and_evaluate", "evaluate_detector_on", "summarise_eval", "relabel"]
+
+#: Points kept of each curve in a cached result (enough to plot, small to store).
+CURVE_POINTS = 101
+
+
+def _downsample(x: np.ndarray, n: int = CURVE_POINTS) -> list[float]:
+    x = np.asarray(x, dtype=float)
+    if x.size <= n:
+        return [float(v) for v in x]
+    idx = np.unique(np.linspace(0, x.size - 1, n).round().astype(int))
+    return [float(v) for v in x[idx]]
+
+
+def summarise_eval(ev: Any) -> dict[str, Any]:
+    """A metrics.DetectionEval as a JSON dict (curves downsampled)."""
+    out: dict[str, Any] = {}
+    for key in ("ap_voc", "ap_coco", "ap_matlab", "lamr", "lamr_matlab"):
+        v = getattr(ev, key, None)
+        out[key] = None if v is None or not np.isfinite(v) else float(v)
+    for key in ("n_images", "n_gt", "n_det"):
+        out[key] = int(getattr(ev, key, 0) or 0)
+    n = max(len(np.atleast_1d(getattr(ev, "recall", []))), 1)
+    idx = np.unique(np.linspace(0, n - 1, min(n, CURVE_POINTS)).round().astype(int))
+    for key in ("precision", "recall", "fppi", "miss_rate"):
+        v = np.asarray(getattr(ev, key, []), dtype=float)
+        out[key] = [float(x) for x in v[idx]] if v.size == n and v.size else _downsample(v)
+    return out
+
+
+def relabel(dataset: Dataset, annotations: Sequence[Annotation], name: str) -> Dataset:
+    """The same images with other annotations (e.g. labels propagated by a tracker)."""
+    return ListDataset(list(annotations), dataset.image, name=name)
+
+
+def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str], *,
+                         iou: float = 0.5, keep_samples: int = 0) -> dict[str, Any]:
+    """Run a detector over a data set and evaluate it per class.
+
+    Returns a JSON dict with ``per_class`` metrics, the detection time per image,
+    and the boxes of the first ``keep_samples`` images (for the report's pictures).
+    """
+    from workbench.metrics import evaluate_detections
+
+    preds: list[list[Box]] = []
+    gts: list[list[Box]] = []
+    t0 = time.perf_counter()
+    for i in range(len(dataset)):
+        sample = dataset[i]
+        preds.append([b for b in detector.detect(sample.image) if b.label in classes])
+        gts.append([b for b in sample.annotation.boxes if b.label in classes])
+    seconds = time.perf_counter() - t0
+    evals = evaluate_detections(preds, gts, iou=iou, classes=list(classes))
+    samples = [
+        {"index": i, "pred": [[*b.xywh, b.label, b.score] for b in preds[i]],
+         "gt": [[*b.xywh, b.label] for b in gts[i]]}
+        for i in range(min(keep_samples, len(dataset)))
+    ]
+    return {
+        "per_class": {c: summarise_eval(evals[c]) for c in classes if c in evals},
+        "detect_seconds_per_image": seconds / max(len(dataset), 1),
+        "samples": samples,
+    }
+
+
+def train_and_evaluate(
+    *,
+    train: str,
+    test: str,
+    classes: list[str],
+    prior: str = "raw",
+    acf: dict[str, Any] | None = None,
+    seed: int = 0,
+    train_indices: list[int] | None = None,
+    test_indices: list[int] | None = None,
+    keep_samples: int = 4,
+) -> dict[str, Any]:
+    """Train on the data set ``train`` (a spec string), evaluate on ``test``.
+
+    Parameters
+    ----------
+    train, test : str
+        Dataset specs (``synth:doors?n=900&seed=0&visibility=full``, ``yolo:PATH``).
+    classes : list of str
+    prior : {"raw", "overlay", "prior"}
+        Layout-prior mode of the detector.
+    acf : dict, optional
+        Fields of :class:`workbench.acf.AcfOptions` to override.
+    train_indices, test_indices : list of int, optional
+        Subsets (cross-validation folds).
+    """
+    from workbench.acf import AcfOptions, train_detector
+    from workbench.datasets import load
+
+    train_ds, test_ds = load(train), load(test)
+    if train_indices is not None:
+        train_ds = train_ds.subset(train_indices)
+    if test_indices is not None:
+        test_ds = test_ds.subset(test_indices)
+    options = AcfOptions(**(acf or {}))
+    t0 = time.perf_counter()
+    detector = train_detector(train_ds, classes=classes, options=options, prior=prior,
+                              progress=False, rng=seed)
+    train_seconds = time.perf_counter() - t0
+    result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples)
+    result.update(
+        train=train, test=test, prior=prior, classes=classes,
+        n_train_images=len(train_ds),
+        n_train_boxes=sum(len([b for b in a.boxes if b.label in classes])
+                          for a in train_ds.annotations()),
+        n_test_images=len(test_ds),
+        train_seconds=train_seconds,
+    )
+    return result

@@ -1,0 +1,205 @@
+"""``workbench reproduce``: run chapter 6 and write the report beside the thesis's numbers."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workbench.experiments.cache import ResultCache
+from workbench.experiments.chapter6 import PRIORS, ReproduceOptions, build_tasks
+from workbench.experiments.parallel import run_tasks
+from workbench.experiments.report import (
+    Figure,
+    Report,
+    Table,
+    curves_figure,
+    software_versions,
+    thesis_columns,
+    write_report,
+)
+
+__all__ = ["reproduce", "ReproduceResult"]
+
+THESIS_COLS = ["thesis AP", "ours AP", "Δ AP", "thesis LAMR", "ours LAMR", "Δ LAMR"]
+
+
+@dataclass
+class ReproduceResult:
+    """What a run produced: results per experiment and row, and the report paths."""
+
+    results: dict[str, dict[str, Any]]
+    report_md: Path
+    report_html: Path
+    seconds: float
+    cache_hits: int
+    cache_misses: int
+
+
+def _ev(result: dict[str, Any], cls: str) -> dict[str, Any]:
+    return result.get("per_class", {}).get(cls, {})
+
+
+def _mean_ev(result: dict[str, Any]) -> tuple[float | None, float | None]:
+    """Mean AP (VOC) and LAMR over the classes of one result."""
+    evs = list(result.get("per_class", {}).values())
+    aps = [e["ap_voc"] for e in evs if e.get("ap_voc") is not None]
+    lamrs = [e["lamr"] for e in evs if e.get("lamr") is not None]
+    return (float(np.mean(aps)) if aps else None, float(np.mean(lamrs)) if lamrs else None)
+
+
+def _feature_section(rows: dict[str, Any]) -> list[Any]:
+    table = Table(
+        "Feature extractors for label propagation (thesis 6.2.1)",
+        ["detector", *THESIS_COLS, "propagation IoU", "drift px/frame", "train images"],
+        [])
+    for name, r in rows.items():
+        ap, lamr = _mean_ev(r)
+        thesis_row = {"exact": None}.get(name, name)
+        table.rows.append([name, *thesis_columns("feature_extractors", thesis_row or "", ap, lamr),
+                           r.get("mean_propagation_iou"), r.get("drift_px_per_frame_slope"),
+                           r.get("n_train_images")])
+    table.note = ("`exact` trains on the renderer's exact labels (perfect propagation). "
+                  "OpenCV's wheels carry no SURF, so the thesis's SURF row has no counterpart; "
+                  "FAST, ORB and SIFT are added.")
+    fig = Figure("Precision-recall and miss rate per seed detector",
+                 curves_figure("feature extractors", [(n, _ev(r, "door")) for n, r in
+                                                       rows.items()]), "feature_extractors")
+    return [table, fig]
+
+
+def _training_size_section(rows: dict[str, Any]) -> list[Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from workbench.experiments.report import png_of
+
+    table = Table("Effect of training size (thesis 6.2.2)", ["train images", *THESIS_COLS,
+                                                              "train s"], [])
+    sizes, aps, lamrs = [], [], []
+    for name, r in rows.items():
+        ap, lamr = _mean_ev(r)
+        table.rows.append([name, *thesis_columns("training_size", name, ap, lamr),
+                           r.get("train_seconds")])
+        sizes.append(int(name))
+        aps.append(np.nan if ap is None else ap)
+        lamrs.append(np.nan if lamr is None else lamr)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(sizes, aps, "o-", label="AP (ours)")
+    ax.plot(sizes, lamrs, "s-", label="LAMR (ours)")
+    ax.set(xlabel="training images", ylabel="value", ylim=(0, 1.05),
+           title="AP and LAMR against training size")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return [table, Figure("AP and LAMR against training size", png_of(fig), "training_size")]
+
+
+def _scene_section(rows: dict[str, Any]) -> list[Any]:
+    table = Table("Scene analysis + ACF (thesis 6.3)", ["case / prior", *THESIS_COLS,
+                                                        "train s", "detect s/img"], [])
+    figs = []
+    for name, r in rows.items():
+        ap, lamr = _mean_ev(r)
+        thesis_row = name.replace("/raw", "/raw")
+        table.rows.append([name, *thesis_columns("scene_analysis", thesis_row, ap, lamr),
+                           r.get("train_seconds"), r.get("detect_seconds_per_image")])
+    for case in sorted({n.split("/")[0] for n in rows}):
+        curves = []
+        for prior in PRIORS:
+            r = rows.get(f"{case}/{prior}")
+            if r:
+                for cls, ev in r.get("per_class", {}).items():
+                    curves.append((f"{prior} {cls}", ev))
+        figs.append(Figure(f"{case}: raw vs overlay vs prior", curves_figure(case, curves),
+                           f"scene_{case}"))
+    table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
+                  "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
+                  "confidences as channels and windows gated to walls.")
+    return [table, *figs]
+
+
+def _real_section(rows: dict[str, Any]) -> list[Any]:
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for name, r in rows.items():
+        spec, prior, _ = name.rsplit("/", 2)
+        groups.setdefault((spec, prior), []).append(r)
+    table = Table("Real data, cross-validated (mean ± std over folds)",
+                  ["data", "prior", "class", "AP (VOC)", "± AP", "LAMR", "± LAMR", "images"], [])
+    for (spec, prior), rs in groups.items():
+        classes = sorted({c for r in rs for c in r.get("per_class", {})})
+        for cls in classes:
+            aps = [r["per_class"][cls]["ap_voc"] for r in rs
+                   if cls in r["per_class"] and r["per_class"][cls]["ap_voc"] is not None]
+            lam = [r["per_class"][cls]["lamr"] for r in rs
+                   if cls in r["per_class"] and r["per_class"][cls]["lamr"] is not None]
+            n = sum(r.get("n_test_images", 0) for r in rs)
+            table.rows.append([spec, prior, cls,
+                               float(np.mean(aps)) if aps else None,
+                               float(np.std(aps)) if aps else None,
+                               float(np.mean(lam)) if lam else None,
+                               float(np.std(lam)) if lam else None, n])
+    return [table]
+
+
+SECTIONS = {
+    "feature_extractors": ("1. Feature extractors (6.2.1)", _feature_section),
+    "training_size": ("2. Training size (6.2.2)", _training_size_section),
+    "scene_analysis": ("3. Scene analysis + ACF (6.3)", _scene_section),
+    "real_data": ("4. Real data", _real_section),
+}
+
+
+def reproduce(
+    options: ReproduceOptions,
+    out_dir: str | PathLike[str],
+    *,
+    cache_dir: str | PathLike[str] | None = None,
+    n_jobs: int = 1,
+    dask_address: str | None = None,
+    progress: bool = True,
+) -> ReproduceResult:
+    """Run the selected experiments and write ``report.md`` and ``report.html``.
+
+    Results are cached in ``cache_dir`` (default ``out_dir/cache``) by a hash of
+    each task's configuration: an interrupted run resumes, a second run reuses
+    what is unchanged.
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    cache = ResultCache(out / "cache" if cache_dir is None else cache_dir)
+    plan = build_tasks(options)
+    results: dict[str, dict[str, Any]] = {}
+    timings: dict[str, float] = {}
+    for experiment, rows in plan.items():
+        t = time.perf_counter()
+        values = run_tasks([task for _, task in rows], cache=cache, n_jobs=n_jobs,
+                           dask_address=dask_address, progress=progress,
+                           description=experiment)
+        results[experiment] = {name: v for (name, _), v in zip(rows, values)}
+        timings[experiment] = time.perf_counter() - t
+    report = Report(
+        "Scene Workbench: thesis chapter 6 reproduced",
+        ("Each table puts the thesis's published value beside ours and the difference. "
+         f"Run: {'quick' if options.quick else 'full'} sizes, seed {options.seed}. "
+         "Synthetic data are generated by workbench.scene; real data as given."))
+    for experiment, rows in results.items():
+        heading, build = SECTIONS[experiment]
+        report.sections.append((heading, build(rows)))
+    seconds = time.perf_counter() - t0
+    report.sections.append(("Run", [
+        Table("Timings", ["experiment", "seconds"], [[k, v] for k, v in timings.items()]
+              + [["total", seconds]]),
+        Table("Software", ["package", "version"], [[k, v] for k, v in
+                                                   software_versions().items()]),
+        Table("Options", ["option", "value"], [[k, str(v)] for k, v in
+                                               options.as_dict().items()]),
+        f"Cache: {cache.hits} results reused, {cache.misses} computed.",
+    ]))
+    md, page = write_report(report, out)
+    return ReproduceResult(results, md, page, seconds, cache.hits, cache.misses)
