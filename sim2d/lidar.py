@@ -111,7 +111,7 @@ def cast_rays(origin: np.ndarray, angles: np.ndarray, edges: np.ndarray, *,
         denom = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]  # u x e, (n, M)
         a_x_e = a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]                 # a x e, (M,)
         a_x_u = a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]   # a x u, (n, M)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t = a_x_e[None, :] / denom
             s = a_x_u / denom
         ok = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)

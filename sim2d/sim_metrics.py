@@ -12,7 +12,7 @@ rasterised from the floor plan (:meth:`sim2d.world.World.ground_truth_grid`):
   (p < 0.196, gmapping's free threshold) against the true free cells reachable from
   the spawn point. It is 1 only for a map that is complete and has no phantom free
   space, so it measures coverage and accuracy together.
-* ``occupied_iou`` -- IoU of occupied cells, each side dilated by one cell.
+* ``occupied_f1`` -- F1 of the occupied cells with a one-cell tolerance.
 * ``mean_occupied_distance_m`` -- mean distance from each cell the map calls
   occupied (p > 0.65) to the nearest true obstacle cell.
 """
@@ -166,8 +166,11 @@ class MapMetrics:
     ----------
     iou : float
         Free-space IoU.
-    occupied_iou : float
-        Occupied-cell IoU with a one-cell tolerance.
+    occupied_f1 : float
+        F1 score of the occupied cells with a one-cell tolerance: precision is the
+        fraction of mapped obstacle cells within one cell of a true one, recall the
+        fraction of true obstacle cells bordering the reachable free space that
+        have a mapped one within one cell.
     mean_occupied_distance_m : float
         Mean distance of mapped obstacle cells to the true obstacles, metres.
     coverage : float
@@ -177,7 +180,7 @@ class MapMetrics:
     """
 
     iou: float
-    occupied_iou: float
+    occupied_f1: float
     mean_occupied_distance_m: float
     coverage: float
     n_free_true: int
@@ -186,8 +189,8 @@ class MapMetrics:
 
 
 def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolution_m: float,
-                truth: GroundTruthGrid, *, spawn: Sequence[float] = (0.0, 0.0, 0.0),
-                free_threshold: float = 0.196,
+                truth: GroundTruthGrid, *, start_xy: Sequence[float],
+                frame: Sequence[float] = (0.0, 0.0, 0.0), free_threshold: float = 0.196,
                 occupied_threshold: float = 0.65) -> MapMetrics:
     """Compare an estimated occupancy grid with the true one.
 
@@ -202,9 +205,12 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
         Map cell size, metres.
     truth : GroundTruthGrid
         True obstacles in the world frame.
-    spawn : (float, float, float)
-        Pose of the map frame in the world frame (the robot's spawn pose when the
-        map is built in the odometry frame).
+    start_xy : (float, float)
+        A world point in the free space the robot can reach (its spawn point); the
+        true free space is what is connected to it.
+    frame : (float, float, float)
+        Pose of the map frame in the world frame (identity when the map is built in
+        the world frame; the spawn pose when it is built in the odometry frame).
 
     Examples
     --------
@@ -212,8 +218,8 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
     >>> from workbench.scene.plan import FloorPlan
     >>> truth = World(FloorPlan.box_room(2.0, 1.0)).ground_truth_grid(resolution_m=0.1)
     >>> p = np.where(truth.occupied, 0.9, 0.1)
-    >>> m = map_metrics(p, truth.origin, 0.1, truth, spawn=(0.0, 0.0, 0.0))
-    >>> round(m.occupied_iou, 3), round(m.mean_occupied_distance_m, 3)
+    >>> m = map_metrics(p, truth.origin, 0.1, truth, start_xy=(1.0, 0.5))
+    >>> round(m.occupied_f1, 3), round(m.mean_occupied_distance_m, 3)
     (1.0, 0.0)
     """
     p = np.asarray(probabilities, dtype=float)
@@ -222,7 +228,7 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
     res_t = truth.resolution_m
     centers = truth.cell_centers().reshape(-1, 2)
     # true cell centres in the map frame
-    pose = np.asarray(spawn, dtype=float)
+    pose = np.asarray(frame, dtype=float)
     inv = inverse(pose)
     c, s = np.cos(inv[2]), np.sin(inv[2])
     local = centers @ np.array([[c, s], [-s, c]]) + inv[:2]
@@ -232,8 +238,7 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
     sampled = np.full(len(centers), 0.5)
     sampled[inside] = p[row[inside], col[inside]]
     sampled = sampled.reshape(truth.occupied.shape)
-    x0, y0 = float(pose[0]), float(pose[1])
-    true_free = truth.free_from((x0, y0))
+    true_free = truth.free_from((float(start_xy[0]), float(start_xy[1])))
     if not true_free.any():
         true_free = ~truth.occupied
     map_free = sampled < free_threshold
@@ -246,9 +251,11 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
     # only obstacles bordering the reachable free space can ever be seen
     visible_t = occ_t & ndimage.binary_dilation(true_free, one)
     hit_t = visible_t & ndimage.binary_dilation(map_occ, one)
-    hit_m = map_occ & ndimage.binary_dilation(visible_t, one)
-    denom = np.count_nonzero(visible_t) + np.count_nonzero(map_occ)
-    occ_iou = (np.count_nonzero(hit_t) + np.count_nonzero(hit_m)) / denom if denom else 0.0
+    hit_m = map_occ & ndimage.binary_dilation(occ_t, one)
+    n_vis, n_map = np.count_nonzero(visible_t), np.count_nonzero(map_occ)
+    precision = np.count_nonzero(hit_m) / n_map if n_map else 0.0
+    recall = np.count_nonzero(hit_t) / n_vis if n_vis else 0.0
+    occ_f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
     # distance of each mapped obstacle cell (its own centre) to the true obstacles
     dist = ndimage.distance_transform_edt(~occ_t) * res_t
     rows, cols = np.nonzero(p > occupied_threshold)
@@ -265,7 +272,7 @@ def map_metrics(probabilities: np.ndarray, origin_xy: Sequence[float], resolutio
         mean_d = float("nan")
     n_true = int(np.count_nonzero(true_free))
     return MapMetrics(
-        iou=float(iou), occupied_iou=float(occ_iou), mean_occupied_distance_m=mean_d,
+        iou=float(iou), occupied_f1=float(occ_f1), mean_occupied_distance_m=mean_d,
         coverage=float(inter / n_true) if n_true else 0.0, n_free_true=n_true,
         n_free_map=int(np.count_nonzero(map_free)), n_occupied_map=int(len(rows)))
 

@@ -159,7 +159,13 @@ class World:
 
     def ground_truth_grid(self, *, resolution_m: float = 0.05,
                           margin_m: float = 0.5) -> GroundTruthGrid:
-        """Rasterise the obstacles into an occupancy grid (see :func:`rasterise_edges`)."""
+        """Rasterise the obstacles into an occupancy grid.
+
+        A cell is occupied if an obstacle edge passes through it
+        (:func:`rasterise_edges`) or its centre lies inside an obstacle box.
+        """
+        from skimage import draw
+
         x0, y0, x1, y1 = self.plan.bounds()
         for poly in self.polygons:
             x0, y0 = min(x0, poly[:, 0].min()), min(y0, poly[:, 1].min())
@@ -168,6 +174,11 @@ class World:
         shape = (int(np.ceil((y1 - y0 + 2 * margin_m) / resolution_m)),
                  int(np.ceil((x1 - x0 + 2 * margin_m) / resolution_m)))
         occ = rasterise_edges(self.edges, origin, resolution_m, shape)
+        for poly in self.polygons:  # fill the solid interiors too
+            cols = (poly[:, 0] - origin[0]) / resolution_m - 0.5
+            rows = (poly[:, 1] - origin[1]) / resolution_m - 0.5
+            rr, cc = draw.polygon(rows, cols, shape=shape)
+            occ[rr, cc] = True
         return GroundTruthGrid(occ, origin, resolution_m)
 
 

@@ -329,7 +329,8 @@ class PointTracker:
         corners (a blank wall) starts lost.
         """
         if not isinstance(box, Box):
-            raise WorkbenchError(f"box must be a workbench.annotation.Box, got {type(box).__name__}")
+            raise WorkbenchError(
+                f"box must be a workbench.annotation.Box, got {type(box).__name__}")
         g = _gray(frame)
         self._prev = g
         self._box = box

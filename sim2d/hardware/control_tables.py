@@ -243,4 +243,6 @@ def _opencr_items() -> tuple[ControlItem, ...]:
 XL430_W250_T = ControlTable("XL430-W250-T", XL430_MODEL_NUMBER, _xl430_items(), 147)
 
 #: OpenCR with the stock TurtleBot3 (ROS 2) firmware, ID 200.
-OPENCR_TURTLEBOT3 = ControlTable("OpenCR turtlebot3_core", OPENCR_MODEL_NUMBER, _opencr_items(), 182)
+OPENCR_TURTLEBOT3 = ControlTable(
+    "OpenCR turtlebot3_core", OPENCR_MODEL_NUMBER, _opencr_items(), 182
+)

@@ -76,3 +76,77 @@ def bilinear_with_gradient(
         gr[k] = (1 - v) * (f10 - f00) + v * (f11 - f01)
         gc[k] = (1 - u) * (f01 - f00) + u * (f11 - f10)
     return val, gr, gc
+
+
+@njit(cache=True)
+def icp_refine(
+    nearest_xy: np.ndarray,
+    ox: float,
+    oy: float,
+    res: float,
+    pts: np.ndarray,
+    pose: np.ndarray,
+    iterations: int,
+    huber: float,
+    outlier: float,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Point-to-point ICP with Huber weights; correspondences from ``nearest_xy``."""
+    n_rows, n_cols = nearest_xy.shape[0], nearest_xy.shape[1]
+    x0, y0, t0 = pose[0], pose[1], pose[2]
+    n = pts.shape[0]
+    px = np.empty(n)
+    py = np.empty(n)
+    qx = np.empty(n)
+    qy = np.empty(n)
+    w = np.empty(n)
+    for _ in range(iterations):
+        c, s = np.cos(t0), np.sin(t0)
+        sw = 0.0
+        for k in range(n):
+            px[k] = x0 + c * pts[k, 0] - s * pts[k, 1]
+            py[k] = y0 + s * pts[k, 0] + c * pts[k, 1]
+            i = int(np.floor((py[k] - oy) / res))
+            j = int(np.floor((px[k] - ox) / res))
+            w[k] = 0.0
+            if 0 <= i < n_rows and 0 <= j < n_cols:
+                qx[k] = nearest_xy[i, j, 0]
+                qy[k] = nearest_xy[i, j, 1]
+                e = np.hypot(px[k] - qx[k], py[k] - qy[k])
+                if e < outlier:
+                    w[k] = 1.0 if e <= huber else huber / e
+            sw += w[k]
+        if sw <= 0.0:
+            break
+        mpx = mpy = mqx = mqy = 0.0
+        for k in range(n):
+            if w[k] > 0:
+                mpx += w[k] * px[k]
+                mpy += w[k] * py[k]
+                mqx += w[k] * qx[k]
+                mqy += w[k] * qy[k]
+        mpx /= sw
+        mpy /= sw
+        mqx /= sw
+        mqy /= sw
+        sxx = sxy = 0.0
+        for k in range(n):
+            if w[k] > 0:
+                ax, ay = px[k] - mpx, py[k] - mpy
+                bx, by = qx[k] - mqx, qy[k] - mqy
+                sxx += w[k] * (ax * bx + ay * by)
+                sxy += w[k] * (ax * by - ay * bx)
+        dth = np.arctan2(sxy, sxx)
+        cd, sd = np.cos(dth), np.sin(dth)
+        tx = mqx - (cd * mpx - sd * mpy)
+        ty = mqy - (sd * mpx + cd * mpy)
+        nx = cd * x0 - sd * y0 + tx
+        ny = sd * x0 + cd * y0 + ty
+        step = np.hypot(nx - x0, ny - y0)
+        x0, y0 = nx, ny
+        t0 = t0 + dth
+        if step < 1e-5 and abs(dth) < 1e-6:
+            break
+    out = np.empty(3)
+    out[0], out[1] = x0, y0
+    out[2] = (t0 + np.pi) % (2 * np.pi) - np.pi
+    return out

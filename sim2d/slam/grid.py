@@ -125,6 +125,8 @@ class OccupancyGrid:
         self.origin_xy = np.array(origin_xy, dtype=float).reshape(2)
         self.log_odds = np.zeros((int(shape[0]), int(shape[1])), dtype=np.float32)
         self._stamp = np.zeros(self.log_odds.shape, dtype=np.int64)
+        self._hit_sum = np.zeros(self.log_odds.shape + (2,), dtype=np.float64)
+        self._hit_n = np.zeros(self.log_odds.shape, dtype=np.float64)
         self._scan_id = 0
         self.growable = bool(growable)
         self.grow_step_m = float(grow_step_m)
@@ -184,6 +186,27 @@ class OccupancyGrid:
         """Cells never observed (log-odds exactly 0)."""
         return self.log_odds == 0.0
 
+    def hit_points(self) -> np.ndarray:
+        """Mean world position of the returns that fell in each cell, ``(rows, cols, 2)``.
+
+        Cells without a recorded return give their centre. Scan matching uses
+        these to place walls below cell size.
+        """
+        rows, cols = self.shape
+        rc = np.stack(np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij"), axis=-1)
+        centres = self.cell_to_world(rc)
+        n = self._hit_n[..., None]
+        return np.where(n > 0, self._hit_sum / np.maximum(n, 1.0), centres)
+
+    def add_hits(self, xy: np.ndarray) -> None:
+        """Record world points ``(K, 2)`` as returns for :meth:`hit_points` (outside: ignored)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        rc = self.world_to_cell(xy)
+        inside = self.contains(rc)
+        rc, xy = rc[inside], xy[inside]
+        np.add.at(self._hit_sum, (rc[:, 0], rc[:, 1]), xy)
+        np.add.at(self._hit_n, (rc[:, 0], rc[:, 1]), 1.0)
+
     def copy(self) -> OccupancyGrid:
         """An independent copy."""
         g = OccupancyGrid(
@@ -195,6 +218,8 @@ class OccupancyGrid:
             sensor_model=self.sensor_model,
         )
         g.log_odds[...] = self.log_odds
+        g._hit_sum[...] = self._hit_sum
+        g._hit_n[...] = self._hit_n
         g.version = self.version
         return g
 
@@ -202,6 +227,8 @@ class OccupancyGrid:
         """A grid of the same geometry and options with every cell unknown."""
         g = self.copy()
         g.log_odds[...] = 0.0
+        g._hit_sum[...] = 0.0
+        g._hit_n[...] = 0.0
         g.version = 0
         return g
 
@@ -248,6 +275,8 @@ class OccupancyGrid:
         pads = ((pad_lo_r, pad_hi_r), (pad_lo_c, pad_hi_c))
         self.log_odds = np.pad(self.log_odds, pads)
         self._stamp = np.pad(self._stamp, pads)
+        self._hit_sum = np.pad(self._hit_sum, pads + ((0, 0),))
+        self._hit_n = np.pad(self._hit_n, pads)
         self.origin_xy = self.origin_xy - self.resolution_m * np.array([pad_lo_c, pad_lo_r])
 
     def update(self, pose: np.ndarray, scan: LaserScan) -> None:
@@ -299,6 +328,7 @@ class OccupancyGrid:
             np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1]), hit,
             logit(sm.p_miss), logit(sm.p_hit), logit(sm.p_min), logit(sm.p_max),
         )
+        self.add_hits(end_xy[hit])
         self.version += 1
 
 
@@ -356,6 +386,7 @@ def rasterize_segments(
         rc = g.world_to_cell(pts)
         rc = rc[g.contains(rc)]
         occ[rc[:, 0], rc[:, 1]] = True
+        g.add_hits(pts)
     free = None
     if free_seed_xy is not None:
         seed = g.world_to_cell(np.asarray(free_seed_xy, dtype=float))

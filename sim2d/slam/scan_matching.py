@@ -5,15 +5,19 @@ distance from every cell to the nearest occupied cell. A scan is first placed by
 an exhaustive correlative search over a window of poses (Olson 2009) made fast by
 branch and bound on a max-pooled coarse field (the bound is exact: a coarse
 cell holds the best fine value under it), then refined below cell size by
-Gauss-Newton on the bilinearly interpolated distances (as Hector SLAM refines on
-an interpolated map, Kohlbrecher et al. 2011). The result carries the pose, a
-covariance from the Gauss-Newton normal matrix and two scores for acceptance tests.
+point-to-point alignment (ICP, Besl & McKay 1992) against the mean return
+positions the grid keeps per cell, with correspondences read in O(1) from the
+distance transform. The result carries the pose, a covariance from the
+Gauss-Newton normal matrix of the point-to-map distances (as Hector SLAM,
+Kohlbrecher et al. 2011, uses the interpolated map's gradient) and two scores for
+acceptance tests.
 
 References
 ----------
 .. [1] E. Olson, "Real-time correlative scan matching", ICRA 2009.
 .. [2] S. Kohlbrecher et al., "A flexible and scalable SLAM system with full 3D
    motion estimation", SSRR 2011.
+.. [4] P. Besl, N. McKay, "A method for registration of 3-D shapes", PAMI 1992.
 .. [3] W. Hess et al., "Real-time loop closure in 2D LIDAR SLAM", ICRA 2016.
 """
 
@@ -24,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from sim2d.slam._match_kernels import bilinear_with_gradient, score_shifts
+from sim2d.slam._match_kernels import bilinear_with_gradient, icp_refine, score_shifts
 from sim2d.slam.grid import OccupancyGrid
 from sim2d.slam.se2 import wrap_angle
 from workbench.errors import WorkbenchError
@@ -43,6 +47,9 @@ class LikelihoodField:
         metres, clipped at ``max_distance_m``.
     likelihood : (rows, cols) float32 ndarray
         ``exp(-d^2 / (2 sigma^2))``, in [0, 1].
+    nearest_xy : (rows, cols, 2) float ndarray
+        World position (mean return, :meth:`OccupancyGrid.hit_points`) of the
+        occupied cell nearest to each cell, metres; used for sub-cell refinement.
     resolution_m : float
     origin_xy : (2,) ndarray
         As the grid's.
@@ -52,6 +59,7 @@ class LikelihoodField:
 
     distance_m: np.ndarray
     likelihood: np.ndarray
+    nearest_xy: np.ndarray
     resolution_m: float
     origin_xy: np.ndarray
     sigma_m: float
@@ -69,12 +77,19 @@ class LikelihoodField:
         """Build the fields from the grid's occupied cells (probability above threshold)."""
         occ = grid.occupied(occupied_threshold)
         if occ.any():
-            d = ndimage.distance_transform_edt(~occ) * grid.resolution_m
+            d, (ir, ic) = ndimage.distance_transform_edt(~occ, return_indices=True)
+            d = d * grid.resolution_m
+            n = grid._hit_n[ir, ic][..., None]
+            centres = np.stack([grid.origin_xy[0] + (ic + 0.5) * grid.resolution_m,
+                                grid.origin_xy[1] + (ir + 0.5) * grid.resolution_m], axis=-1)
+            nearest = np.where(n > 0, grid._hit_sum[ir, ic] / np.maximum(n, 1.0), centres)
         else:
             d = np.full(occ.shape, max_distance_m)
+            nearest = np.full(occ.shape + (2,), np.inf)
         d = np.minimum(d, max_distance_m)
         lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
-        return cls(d, lik, grid.resolution_m, grid.origin_xy.copy(), sigma_m, max_distance_m)
+        return cls(d, lik, nearest, grid.resolution_m, grid.origin_xy.copy(), sigma_m,
+                   max_distance_m)
 
     def to_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Float cell coordinates ``(row_f, col_f)`` of world points ``(..., 2)``."""
@@ -107,8 +122,8 @@ class MatchOptions:
         motion at the farthest point), as Olson (2009) suggests.
     coarse_factor : int
         Cells per coarse cell for branch and bound (default 4; 1 disables).
-    gn_iterations : int
-        Gauss-Newton iterations after the search (default 10; 0 disables).
+    refine_iterations : int
+        Sub-cell refinement iterations after the search (default 10; 0 disables).
     huber_m : float
         Huber threshold on point-to-map distances, metres.
     outlier_distance_m : float
@@ -124,7 +139,7 @@ class MatchOptions:
     angular_window_rad: float = 0.12
     angular_step_rad: float | None = None
     coarse_factor: int = 4
-    gn_iterations: int = 10
+    refine_iterations: int = 10
     huber_m: float = 0.03
     outlier_distance_m: float = 0.25
     inlier_distance_m: float = 0.1
@@ -158,6 +173,11 @@ class MatchResult:
         Points used.
     ok : bool
         False if there were too few points or the map was empty.
+    constraint : float
+        Smallest eigenvalue of ``sum n n^T / N`` over the scan's surface normals
+        ``n``, in [0, 0.5]: about the fraction of points that fix the least
+        constrained direction (near 0 in a featureless corridor, 0.5 in a
+        corner). A degeneracy test (Zhang et al., ICRA 2016).
     """
 
     pose: np.ndarray
@@ -167,6 +187,7 @@ class MatchResult:
     inlier_fraction: float
     n_points: int
     ok: bool
+    constraint: float = 0.0
 
 
 def _cells_under_rotations(field, pts, guess, thetas):
@@ -210,39 +231,20 @@ def _search(field: LikelihoodField, pts, guess, opt: MatchOptions, max_range: fl
 
 
 def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
-    """Gauss-Newton (with Huber weights) on the interpolated distance field."""
-    pose = pose.copy()
+    """Sub-cell refinement, then the covariance.
+
+    Iterates point-to-point alignment (closed-form weighted Procrustes with Huber
+    weights, Besl & McKay 1992) against the mean returns of the nearest occupied
+    cells, found in O(1) per point through the distance transform's indices. The
+    covariance comes from the Gauss-Newton normal matrix of the point-to-map
+    distances, which (unlike point-to-point residuals) knows that a straight wall
+    does not constrain motion along itself.
+    """
     res = field.resolution_m
-    H = np.eye(3) * 1e-9
-    w = np.zeros(len(pts))
-    r = np.zeros(len(pts))
-    for it in range(max(opt.gn_iterations, 1)):
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
-        y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
-        fr, fc = field.to_cells(np.stack([x, y], axis=1))
-        r, gr, gc = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
-        gx, gy = gc / res, gr / res  # metres of distance per metre
-        w = np.where(r < opt.outlier_distance_m, 1.0, 0.0)
-        w *= np.where(r > opt.huber_m, opt.huber_m / np.maximum(r, 1e-12), 1.0)
-        if it == opt.gn_iterations or opt.gn_iterations == 0:
-            break
-        dth = gx * (-s * pts[:, 0] - c * pts[:, 1]) + gy * (c * pts[:, 0] - s * pts[:, 1])
-        J = np.stack([gx, gy, dth], axis=1)
-        H = (J * w[:, None]).T @ J
-        g = (J * w[:, None]).T @ r
-        if np.sum(w > 0) < 3:
-            break
-        try:
-            delta = -np.linalg.solve(H + 1e-6 * np.eye(3), g)
-        except np.linalg.LinAlgError:
-            break
-        delta[:2] = np.clip(delta[:2], -res, res)
-        delta[2] = np.clip(delta[2], -0.05, 0.05)
-        pose += delta
-        pose[2] = float(wrap_angle(pose[2]))
-        if np.abs(delta[:2]).max() < 1e-5 and abs(delta[2]) < 1e-6:
-            break
+    if opt.refine_iterations > 0:
+        pose = icp_refine(field.nearest_xy, float(field.origin_xy[0]), float(field.origin_xy[1]),
+                          res, np.ascontiguousarray(pts), pose.astype(float),
+                          opt.refine_iterations, opt.huber_m, opt.outlier_distance_m)
     # Normal matrix at the final pose for the covariance.
     c, s = np.cos(pose[2]), np.sin(pose[2])
     x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
@@ -260,7 +262,27 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
         cov = sigma2 * np.linalg.inv(H + 1e-9 * np.eye(3))
     except np.linalg.LinAlgError:  # pragma: no cover - degenerate geometry
         cov = np.eye(3)
-    return pose, cov, r
+    return pose, cov, r, _scan_constraint(pts)
+
+
+def _scan_constraint(pts: np.ndarray, max_gap_m: float = 0.15) -> float:
+    """Smallest eigenvalue of ``sum n n^T / N`` over the scan's local surface normals.
+
+    Normals come from each point's neighbours in scan order (points whose
+    neighbours are farther than ``max_gap_m`` count as unconstraining), so a
+    straight corridor gives about 0 and a corner about 0.5.
+    """
+    if len(pts) < 3:
+        return 0.0
+    t = pts[2:] - pts[:-2]
+    gap = np.maximum(np.hypot(*(pts[1:-1] - pts[:-2]).T), np.hypot(*(pts[2:] - pts[1:-1]).T))
+    ok = gap < max_gap_m
+    t = t[ok]
+    if len(t) == 0:
+        return 0.0
+    n = np.stack([-t[:, 1], t[:, 0]], axis=1) / np.maximum(np.hypot(*t.T), 1e-12)[:, None]
+    H = n.T @ n / len(pts)
+    return float(np.linalg.eigvalsh(H).min())
 
 
 def match_scan(
@@ -314,15 +336,15 @@ def match_scan(
     max_range = float(np.max(np.hypot(pts[:, 0], pts[:, 1])))
     search_score, dth, dy, dx = _search(field, pts, guess, opt, max_range)
     pose = np.array([guess[0] + dx, guess[1] + dy, float(wrap_angle(guess[2] + dth))])
-    if opt.gn_iterations > 0:
-        refined, cov, r = _refine(field, pts, pose, opt)
+    if opt.refine_iterations > 0:
+        refined, cov, r, constraint = _refine(field, pts, pose, opt)
         # Refinement must stay inside the cell it started in; else keep the search pose.
         if np.hypot(*(refined[:2] - pose[:2])) <= 1.5 * field.resolution_m:
             pose = refined
         else:  # pragma: no cover - rare
-            pose, cov, r = _refine(field, pts, pose, MatchOptions(gn_iterations=0))
+            pose, cov, r, constraint = _refine(field, pts, pose, MatchOptions(refine_iterations=0))
     else:
-        pose, cov, r = _refine(field, pts, pose, opt)
+        pose, cov, r, constraint = _refine(field, pts, pose, opt)
     c, s = np.cos(pose[2]), np.sin(pose[2])
     x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
     y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
@@ -336,4 +358,5 @@ def match_scan(
         inlier_fraction=float(np.mean(r < opt.inlier_distance_m)),
         n_points=len(pts),
         ok=True,
+        constraint=constraint,
     )

@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "datasets",
     "evaluate",
     "reproduce",
+    "sim",
 )
 
 

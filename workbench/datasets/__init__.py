@@ -15,6 +15,13 @@ from workbench.datasets.coco import (
     write_coco,
     write_detections,
 )
+from workbench.datasets.csv_boxes import load_csv_boxes, write_csv_boxes
+from workbench.datasets.folder import load_folder
+from workbench.datasets.hedau import HedauDataset, load_hedau
+from workbench.datasets.lsun import load_lsun, write_lsun_json
+from workbench.datasets.spec import SCHEMES, load, parse_spec
+from workbench.datasets.yolo import load_yolo, write_yolo
+from workbench.datasets.yorkurban import load_yorkurban
 
 __all__ = [
     "Dataset",
@@ -27,4 +34,17 @@ __all__ = [
     "save_dataset",
     "write_detections",
     "load_detections",
+    "load_yolo",
+    "write_yolo",
+    "load_csv_boxes",
+    "write_csv_boxes",
+    "HedauDataset",
+    "load_hedau",
+    "load_yorkurban",
+    "load_lsun",
+    "write_lsun_json",
+    "load_folder",
+    "load",
+    "parse_spec",
+    "SCHEMES",
 ]

@@ -1,0 +1,685 @@
+"""The headless run loop of the simulated TurtleBot3: physics, sensors, SLAM, a task.
+
+One call, :func:`run`, builds the pymunk world from a floor plan, spawns the Burger,
+and steps the physics at ``physics_hz`` (50 Hz). Every LIDAR period (5 Hz) it takes a
+scan at the true pose, feeds the wheel odometry, the scan and any camera landmarks
+to the SLAM (:class:`sim2d.slam.Slam`), records the true, odometry and estimated
+poses, and asks the task's controller for the next velocity command. The camera
+(rendered by :mod:`workbench.scene`) and the ACF detector run at their own rate
+(off by default).
+
+Tasks
+-----
+``explore``
+    Frontier exploration (Yamauchi, "A frontier-based approach for autonomous
+    exploration", CIRA 1997): drive to the nearest reachable frontier between free
+    and unknown cells on the SLAM map, re-plan, until none is left.
+``goto``
+    Drive to a goal: map coordinates ``"x,y"`` (metres, map frame) or a landmark
+    by plate text (``"Room 3"``, "the door with plate 'Room 3'"): the landmark must
+    have been seen (camera on); until it is, the robot explores (thesis 6.4.2).
+``wander``
+    Reactive wandering on the LIDAR alone (no planner); for tests and benchmarks.
+
+Frames: the SLAM map frame is the world frame (the first odometry pose handed to
+the SLAM is the spawn pose, as when an initial pose is given in RViz), so goals,
+trajectories and maps compare directly with the plan.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from sim2d.camera import CameraOptions
+from sim2d.lidar import Lidar, LidarOptions
+from sim2d.robot import OdometryNoise, SimBase, compose, inverse, wrap_angle
+from sim2d.scan import LaserScan
+from sim2d.world import World
+from workbench.errors import WorkbenchError
+from workbench.scene.plan import FloorPlan
+
+__all__ = ["RunOptions", "GoalOutcome", "SimResult", "run", "parse_goal", "TASKS"]
+
+TASKS = ("explore", "goto", "wander")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Options of a simulated run.
+
+    Attributes
+    ----------
+    physics_hz : float
+        Physics steps per simulated second.
+    lidar : LidarOptions
+        The LDS-01 (5 Hz, 360 beams, 0.12-3.5 m, sigma 0.01 m).
+    camera : CameraOptions
+        The camera; ``rate_hz=0`` (default) turns camera and landmarks off.
+    slam : bool
+        Run the SLAM (default); False uses wheel odometry as the estimate.
+    odometry_noise : OdometryNoise
+        Encoder slip and wheel-radius errors.
+    spawn : (float, float, float) or None
+        Spawn pose ``(x_m, y_m, yaw_rad)``; None uses the world's default.
+    goal_tolerance_m : float
+        Distance at which a goal counts as reached, metres.
+    replan_s : float
+        Re-plan the global path at least this often, seconds.
+    stop_when_done : bool
+        End the run when the task is finished (else idle until ``seconds``).
+    landmark_standoff_m : float
+        Distance in front of a landmark the robot drives to, metres.
+    """
+
+    physics_hz: float = 50.0
+    lidar: LidarOptions = field(default_factory=LidarOptions)
+    camera: CameraOptions = field(default_factory=lambda: CameraOptions(rate_hz=0.0))
+    slam: bool = True
+    odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
+    spawn: tuple[float, float, float] | None = None
+    goal_tolerance_m: float = 0.3
+    replan_s: float = 3.0
+    stop_when_done: bool = True
+    landmark_standoff_m: float = 0.8
+
+    def __post_init__(self) -> None:
+        if not 5.0 <= self.physics_hz <= 1000.0:
+            raise WorkbenchError(f"RunOptions: physics_hz must be in [5, 1000], got "
+                                 f"{self.physics_hz}")
+        if self.physics_hz < self.lidar.rate_hz:
+            raise WorkbenchError("RunOptions: physics_hz must be >= the LIDAR rate")
+
+
+@dataclass
+class GoalOutcome:
+    """What became of one goal.
+
+    Attributes
+    ----------
+    goal : str
+        The goal as given.
+    target_xy : (float, float) or None
+        Where the robot drove to (map frame, metres); None if never resolved.
+    reached : bool
+    reason : str
+        ``"reached"``, ``"unreachable: ..."``, ``"landmark not found"``, ``"timeout"``.
+    time_s : float
+        Simulated time when it was decided.
+    final_distance_m : float
+        True distance of the robot from ``target_xy`` at the end, metres.
+    """
+
+    goal: str
+    target_xy: tuple[float, float] | None
+    reached: bool
+    reason: str
+    time_s: float
+    final_distance_m: float = float("nan")
+
+
+@dataclass
+class SimResult:
+    """A finished run.
+
+    Attributes
+    ----------
+    world : str
+    task : str
+    seed : int
+    sim_time_s : float
+        Simulated seconds.
+    wall_time_s : float
+        Real seconds the loop took.
+    stamps : (N,) float ndarray
+        Times of the LIDAR scans, seconds.
+    truth, odometry, estimate : (N, 3) float ndarray
+        True, wheel-odometry and SLAM poses ``(x, y, theta)`` at ``stamps`` in the
+        world (= map) frame.
+    status : str
+        How the task ended.
+    messages : list of str
+        Notes (landmarks off, unreachable goals, ...).
+    goals : list of GoalOutcome
+    slam : Slam or None
+    keyframe_truth : (K, 3) float ndarray
+        True poses at the SLAM's keyframes.
+    landmark_observations : int
+        Camera landmark observations made.
+    camera_frames : int
+    path : (M, 2) float ndarray or None
+        The last planned path.
+    plan : FloorPlan
+    spawn : (float, float, float)
+    """
+
+    world: str
+    task: str
+    seed: int
+    sim_time_s: float
+    wall_time_s: float
+    stamps: np.ndarray
+    truth: np.ndarray
+    odometry: np.ndarray
+    estimate: np.ndarray
+    status: str
+    messages: list[str]
+    goals: list[GoalOutcome]
+    slam: Any
+    keyframe_truth: np.ndarray
+    landmark_observations: int
+    camera_frames: int
+    path: np.ndarray | None
+    plan: FloorPlan
+    spawn: tuple[float, float, float]
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per real second."""
+        return self.sim_time_s / max(self.wall_time_s, 1e-9)
+
+    @property
+    def grid(self) -> Any:
+        return None if self.slam is None else self.slam.grid
+
+    def landmark_map(self) -> list[dict[str, Any]]:
+        """Mapped landmarks as ``{"id", "kind", "text", "x", "y", "n_observations"}``."""
+        if self.slam is None:
+            return []
+        return [{"id": int(lm.id), "kind": lm.kind, "text": lm.text,
+                 "x": float(lm.position[0]), "y": float(lm.position[1]),
+                 "n_observations": int(lm.n_observations)} for lm in self.slam.landmarks()]
+
+    def loop_closures(self) -> list[dict[str, Any]]:
+        """Loop closures as dicts with the optimised relative pose of ``i`` seen from ``j``."""
+        if self.slam is None:
+            return []
+        poses = self.slam.keyframe_poses()
+        out = []
+        for c in self.slam.loop_closures:
+            d = {k: v for k, v in asdict(c).items()}
+            if 0 <= c.i < len(poses) and 0 <= c.j < len(poses):
+                d["relative"] = compose(inverse(poses[c.j]), poses[c.i]).tolist()
+            # judged in the j -> i direction
+            d["i"], d["j"] = c.j, c.i
+            out.append(d)
+        return out
+
+    def metrics(self) -> dict[str, Any]:
+        """ATE/RPE (SLAM and odometry), map quality, loop closures, goals, speed."""
+        from sim2d.sim_metrics import ate, loop_closure_metrics, map_metrics, rpe
+
+        out: dict[str, Any] = {
+            "world": self.world, "task": self.task, "seed": self.seed,
+            "sim_time_s": round(self.sim_time_s, 3), "wall_time_s": round(self.wall_time_s, 3),
+            "realtime_factor": round(self.realtime_factor, 2), "status": self.status,
+            "distance_m": float(np.hypot(*np.diff(self.truth[:, :2], axis=0).T).sum())
+            if len(self.truth) > 1 else 0.0,
+        }
+        if len(self.truth):
+            e = ate(self.estimate, self.truth)
+            o = ate(self.odometry, self.truth)
+            delta = max(1, int(round(self.scan_rate_hz)))
+            r = rpe(self.estimate, self.truth, delta=delta)
+            ro = rpe(self.odometry, self.truth, delta=delta)
+            out["ate"] = asdict(e)
+            out["ate_odometry"] = asdict(o)
+            out["ate_ratio_odometry_over_slam"] = (o.rmse_m / e.rmse_m if e.rmse_m > 0
+                                                   else float("inf"))
+            out["rpe_1s"] = asdict(r)
+            out["rpe_1s_odometry"] = asdict(ro)
+        if self.slam is not None:
+            world = World(self.plan)
+            truth = world.ground_truth_grid(resolution_m=self.slam.grid.resolution_m)
+            g = self.slam.grid
+            m = map_metrics(g.probabilities(), tuple(g.origin_xy), g.resolution_m, truth,
+                            start_xy=self.spawn[:2])
+            out["map"] = asdict(m)
+            # true free space reachable from the spawn point
+            out["map"]["spawn"] = list(self.spawn)
+            lc = loop_closure_metrics(self.loop_closures(), self.keyframe_truth)
+            out["loop_closures"] = asdict(lc)
+            out["landmarks_mapped"] = len(self.slam.landmarks())
+        out["landmark_observations"] = self.landmark_observations
+        out["camera_frames"] = self.camera_frames
+        out["goals"] = [asdict(g) for g in self.goals]
+        out["goals_reached"] = sum(g.reached for g in self.goals)
+        out["messages"] = list(self.messages)
+        return out
+
+    scan_rate_hz: float = 5.0
+
+
+# ---------------------------------------------------------------------------- goals
+_XY = re.compile(r"^\s*\(?\s*(-?\d+(?:\.\d*)?)\s*[, ]\s*(-?\d+(?:\.\d*)?)\s*\)?\s*$")
+
+
+def parse_goal(goal: str | Sequence[float]) -> tuple[str, Any]:
+    """Parse a goal: ``("xy", (x, y))`` or ``("landmark", {"text": ..., "kind": ...})``.
+
+    Examples
+    --------
+    >>> parse_goal("3.5, -1")
+    ('xy', (3.5, -1.0))
+    >>> parse_goal("the door with plate 'Room 3'")
+    ('landmark', {'text': 'Room 3', 'kind': 'door'})
+    >>> parse_goal("Kitchen")
+    ('landmark', {'text': 'Kitchen', 'kind': None})
+    """
+    if not isinstance(goal, str):
+        xy = tuple(float(v) for v in goal)
+        if len(xy) != 2 or not all(np.isfinite(xy)):
+            raise WorkbenchError(f"goal must be (x, y) in metres, got {goal!r}")
+        return "xy", xy
+    m = _XY.match(goal)
+    if m:
+        return "xy", (float(m.group(1)), float(m.group(2)))
+    q = re.search(r"['\"]([^'\"]+)['\"]", goal)
+    text = (q.group(1) if q else goal).strip()
+    if not text:
+        raise WorkbenchError(f"goal {goal!r} is empty; give 'x,y' or a plate text")
+    kind = None
+    for k in ("door", "plate", "sign"):
+        if q and re.search(rf"\b{k}\b", goal[:q.start()], re.IGNORECASE):
+            kind = k
+            break
+    return "landmark", {"text": text, "kind": kind}
+
+
+# ---------------------------------------------------------------------------- control
+class _Wander:
+    """Reactive wandering: go ahead, turn towards the most open side when blocked."""
+
+    done = False
+    status = "wandering"
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.turn = 1.0
+        self.rng = rng
+
+    def control(self, t: float, pose: np.ndarray, scan: LaserScan) -> tuple[float, float]:
+        r = np.where(np.isfinite(scan.ranges), scan.ranges, scan.range_max)
+        r = np.where(np.isnan(scan.ranges), scan.range_min, r)
+        a = wrap_angle(scan.angles)
+        front = r[np.abs(a) < np.deg2rad(30)]
+        left = r[(a > np.deg2rad(20)) & (a < np.deg2rad(90))].mean()
+        right = r[(a < -np.deg2rad(20)) & (a > -np.deg2rad(90))].mean()
+        if front.min() < 0.45:
+            self.turn = 1.0 if left >= right else -1.0
+            return 0.0, 1.5 * self.turn
+        w = float(np.clip(0.8 * (left - right), -0.8, 0.8))
+        v = float(np.clip(0.22 * (front.min() - 0.35) / 0.6, 0.05, 0.22))
+        return v, w
+
+
+class _Navigate:
+    """Exploration or a goal, driven by :class:`sim2d.navigation.Navigator`.
+
+    The robot first turns once in place to map its surroundings. For ``explore``
+    the target is then the nearest frontier not yet given up; a frontier that proves
+    unreachable, or on which the navigator fails, is blacklisted, and frontiers are
+    recomputed every ``replan_s``. For ``goto`` the goal is planned through known
+    and unknown space; while the planner cannot reach it (the goal lies beyond the
+    map, or behind unexplored walls) the robot explores the frontier nearest to the
+    goal and retries. The goal is *unreachable* -- the robot stops and says why --
+    when it lies in a mapped obstacle, or when no frontier is left and there is
+    still no path.
+    """
+
+    SPIN_RADPS = 1.0
+
+    def __init__(self, run: _Loop, task: str, goal: str | None) -> None:
+        from sim2d import navigation
+
+        self.nav = navigation
+        self.run = run
+        self.task = task
+        self.goal = goal
+        self.goal_kind, self.goal_value = parse_goal(goal) if goal is not None else ("", None)
+        o = run.options
+        nav_opts = navigation.NavigatorOptions(goal_tolerance_m=o.goal_tolerance_m,
+                                               landmark_standoff_m=o.landmark_standoff_m)
+        self.explorer = navigation.Navigator(nav_opts)
+        self.driver = navigation.Navigator(
+            replace(nav_opts, plan=navigation.PlanOptions(allow_unknown=True)))
+        self.done = False
+        self.status = "running"
+        self.target: np.ndarray | None = None   # current frontier
+        self.goal_xy: np.ndarray | None = None  # resolved goal
+        self.mode = "spin"
+        self.spun = 0.0
+        self.last_theta: float | None = None
+        self.blacklist: list[np.ndarray] = []
+        self.outcome: GoalOutcome | None = None
+        self.last_frontier_t = -1e9
+        self.frontier_targets: list[np.ndarray] = []
+        self.retry_goal_t = -1e9
+
+    def _goal_target(self) -> np.ndarray | None:
+        if self.task != "goto":
+            return None
+        if self.goal_kind == "xy":
+            return np.asarray(self.goal_value, dtype=float)
+        lm = self.run.find_landmark(self.goal_value["text"], self.goal_value["kind"])
+        return None if lm is None else self.run.standoff(lm)
+
+    def _frontiers(self, t: float) -> list[np.ndarray]:
+        if t - self.last_frontier_t >= self.run.options.replan_s:
+            self.last_frontier_t = t
+            fr = self.nav.frontier_clusters(self.run.slam.grid, min_size_cells=8)
+            self.frontier_targets = [np.asarray(f.target_xy, dtype=float) for f in fr]
+        return self.frontier_targets
+
+    def _pick_frontier(self, pose: np.ndarray, t: float,
+                       towards: np.ndarray | None = None) -> np.ndarray | None:
+        cands = [c for c in self._frontiers(t)
+                 if all(np.hypot(*(c - b)) > 0.6 for b in self.blacklist)]
+        if not cands:
+            return None
+        ref = pose[:2] if towards is None else towards
+        return min(cands, key=lambda c: float(np.hypot(*(c - ref))))
+
+    def _goal_in_mapped_obstacle(self, goal: np.ndarray) -> bool:
+        g = self.run.slam.grid
+        rc = g.world_to_cell(goal)
+        if not bool(g.contains(rc)):
+            return False
+        cm = self.driver.costmap
+        if cm is None:
+            return False
+        return bool(cm.cost_at(goal) >= self.nav.INSCRIBED) and not bool(g.unknown()[rc[0],
+                                                                                       rc[1]])
+
+    def _explore_step(self, pose: np.ndarray, t: float, scan: LaserScan,
+                      towards: np.ndarray | None) -> tuple[float, float] | None:
+        """One exploration tick; None when no frontier is left."""
+        nav = self.explorer
+        frontier_ok = self.target is not None and any(
+            np.hypot(*(self.target - c)) < 0.6 for c in self._frontiers(t))
+        if (self.target is None or nav.status not in ("active", "recovering")
+                or not frontier_ok or np.hypot(*(self.target - pose[:2])) < 0.5):
+            if self.target is not None and nav.status in ("unreachable", "failed"):
+                self.blacklist.append(self.target.copy())
+            self.target = self._pick_frontier(pose, t, towards)
+            if self.target is None:
+                return None
+            nav.set_goal(self.target)
+        cmd = nav.step(pose, self.run.velocity(), self.run.slam.grid,
+                       _scan_world_points(pose, scan), time_s=t)
+        self.run.path = cmd.path
+        return float(cmd.v), float(cmd.w)
+
+    def control(self, t: float, pose: np.ndarray, scan: LaserScan) -> tuple[float, float]:
+        if self.done:
+            return 0.0, 0.0
+        if self.mode == "spin":
+            if self.last_theta is not None:
+                self.spun += abs(float(wrap_angle(pose[2] - self.last_theta)))
+            self.last_theta = float(pose[2])
+            if self.spun < 2 * np.pi:
+                return 0.0, self.SPIN_RADPS
+            self.mode = "explore"
+        goal = self._goal_target()
+        if goal is not None and (self.goal_xy is None or np.hypot(*(goal - self.goal_xy)) > 0.3):
+            self.goal_xy = goal
+            self.driver.set_goal(goal)
+            self.mode = "goal"
+        if self.mode == "goal":
+            cmd = self.driver.step(pose, self.run.velocity(), self.run.slam.grid,
+                                   _scan_world_points(pose, scan), time_s=t)
+            self.run.path = cmd.path
+            if cmd.status == "reached":
+                self._finish(t, True, "reached", self.goal_xy)
+                return 0.0, 0.0
+            if cmd.status not in ("unreachable", "failed"):
+                return float(cmd.v), float(cmd.w)
+            if self._goal_in_mapped_obstacle(self.goal_xy):
+                self._finish(t, False, f"unreachable: {cmd.reason}", self.goal_xy)
+                return 0.0, 0.0
+            self.mode, self.retry_goal_t = "explore", t
+            self.target = None
+        # explore: for its own sake, or towards a goal the planner cannot reach yet
+        towards = self.goal_xy
+        if towards is not None and t - self.retry_goal_t >= 4 * self.run.options.replan_s:
+            self.retry_goal_t = t
+            self.driver.set_goal(towards)
+            self.mode = "goal"
+            return 0.0, 0.0
+        out = self._explore_step(pose, t, scan, towards)
+        if out is not None:
+            return out
+        if self.task == "explore":
+            self.status, self.done = "explored", True
+        elif self.goal_xy is not None:
+            self._finish(t, False, "unreachable: no path, and no frontier left to explore",
+                         self.goal_xy)
+        else:
+            self._finish(t, False, "landmark not found: map explored", None)
+        return 0.0, 0.0
+
+    def _finish(self, t: float, reached: bool, reason: str, target: np.ndarray | None) -> None:
+        self.done = True
+        self.status = "goal reached" if reached else reason
+        tx = None if target is None else (float(target[0]), float(target[1]))
+        self.outcome = GoalOutcome(str(self.goal), tx, reached, reason, t)
+        self.run.base.stop()
+
+
+def _scan_world_points(pose: np.ndarray, scan: LaserScan) -> np.ndarray:
+    pts = scan.points()
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return pts @ np.array([[c, s], [-s, c]]) + pose[:2]
+
+
+class _Loop:
+    """State of one run (internal)."""
+
+    def __init__(self, plan: FloorPlan, options: RunOptions, seed: int,
+                 detector: Any | None) -> None:
+        from workbench.scene.worlds import SPAWNS
+
+        self.plan = plan
+        self.options = options
+        self.messages: list[str] = []
+        ss = np.random.SeedSequence(seed)
+        r_odom, r_lidar, r_task = (np.random.default_rng(s) for s in ss.spawn(3))
+        self.world = World(plan)
+        spawn = options.spawn or SPAWNS.get(plan.name)
+        if spawn is None:
+            raise WorkbenchError(f"world {plan.name!r} has no default spawn pose; pass "
+                                 "spawn=(x, y, yaw) (CLI: --spawn X,Y,YAW)")
+        self.spawn = tuple(float(v) for v in spawn)
+        self.base = SimBase(self.world, self.spawn, noise=options.odometry_noise, rng=r_odom,
+                            dt_s=1.0 / options.physics_hz)
+        self.lidar = Lidar(self.world.edges, options=options.lidar, rng=r_lidar)
+        self.rng_task = r_task
+        self.slam = None
+        if options.slam:
+            from sim2d.slam import Slam
+
+            self.slam = Slam()
+        self.camera = None
+        self.landmark_camera = None
+        if options.camera.rate_hz > 0:
+            from sim2d.camera import SimCamera
+            from sim2d.landmarks_camera import LandmarkCamera
+
+            self.camera = SimCamera(plan, options=options.camera)
+            cam = self.camera.camera
+            self.landmark_camera = LandmarkCamera(cam.fx, cam.cx, detector=detector)
+            if not self.landmark_camera.enabled:
+                self.messages.append(self.landmark_camera.message)
+        self.path: np.ndarray | None = None
+        self.last_image: np.ndarray | None = None
+        self.last_boxes: list[Any] = []
+
+    def velocity(self) -> tuple[float, float]:
+        """``(v, w)`` from the wheel odometry (what the real robot knows)."""
+        o = self.base.odometry()
+        return (o.v_mps, o.w_radps)
+
+    def find_landmark(self, text: str, kind: str | None) -> Any:
+        if self.slam is None:
+            return None
+        from sim2d.slam import normalize_text
+
+        want = normalize_text(text)
+        for lm in self.slam.landmarks():
+            if lm.text is not None and normalize_text(lm.text) == want:
+                return lm
+        return None
+
+    def standoff(self, lm: Any) -> np.ndarray:
+        """A point ``landmark_standoff_m`` from the landmark towards where it was seen from."""
+        p = np.asarray(lm.position, dtype=float)
+        d = np.asarray(lm.observer_xy, dtype=float) - p
+        n = float(np.hypot(*d))
+        if n < 1e-6:
+            return p
+        return p + d / n * min(self.options.landmark_standoff_m, n)
+
+
+def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, seed: int = 0,
+        *, goal: str | Sequence[float] | None = None, options: RunOptions | None = None,
+        detector: Any | None = None, on_scan: Any | None = None) -> SimResult:
+    """Run the simulated TurtleBot3 headless, faster than real time.
+
+    Parameters
+    ----------
+    world : str or FloorPlan
+        A built-in world name (``house``, ``corridor-loop``, ``turtlebot3-world``),
+        a floor plan JSON path, or a plan.
+    task : {"explore", "goto", "wander"}
+    seconds : float
+        Simulated time limit, seconds.
+    seed : int
+        Seeds the odometry and LIDAR noise; the same seed gives the same trajectory.
+    goal : str or (x, y), optional
+        For ``goto``: ``"x,y"`` in map metres or a plate text (see :func:`parse_goal`).
+    options : RunOptions, optional
+    detector : object, optional
+        A detector with ``detect(image) -> boxes`` for the camera landmarks (default:
+        :func:`workbench.acf.load_detector`; if none is found, landmarks are off with
+        a message in :attr:`SimResult.messages`).
+    on_scan : callable, optional
+        Called as ``on_scan(loop_state, t, true_pose, estimate, scan)`` after each scan
+        (e.g. to update a 3D overlay).
+
+    Returns
+    -------
+    SimResult
+
+    Examples
+    --------
+    >>> res = run("turtlebot3-world", "wander", seconds=2.0, seed=1,
+    ...           options=RunOptions(slam=False))
+    >>> res.truth.shape, res.status
+    ((10, 3), 'wandering')
+    """
+    from workbench.scene.worlds import world as load_world
+
+    if task not in TASKS:
+        raise WorkbenchError(f"unknown task {task!r}; expected one of {TASKS}")
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise WorkbenchError(f"seconds must be > 0, got {seconds}")
+    if task == "goto" and goal is None:
+        raise WorkbenchError("task 'goto' needs a goal: 'x,y' in metres or a plate text")
+    options = options or RunOptions()
+    plan = world if isinstance(world, FloorPlan) else load_world(str(world))
+    if task in ("explore", "goto") and not options.slam:
+        raise WorkbenchError(f"task {task!r} plans on the SLAM map; run with slam=True")
+    loop = _Loop(plan, options, int(seed), detector)
+    if task == "goto":
+        kind, value = parse_goal(goal)
+        if kind == "landmark" and loop.landmark_camera is None:
+            raise WorkbenchError(f"goal {goal!r} is a landmark; turn the camera on "
+                                 "(CameraOptions(rate_hz=5), CLI: --camera-hz 5)")
+    ctrl: Any = _Wander(loop.rng_task) if task == "wander" else _Navigate(loop, task, goal
+                                                                          if goal is None
+                                                                          else str(goal))
+    if task == "goto" and not isinstance(goal, str):
+        ctrl = _Navigate(loop, task, f"{float(goal[0])},{float(goal[1])}")
+    base, lidar = loop.base, loop.lidar
+    steps_per_scan = max(1, int(round(options.physics_hz / options.lidar.rate_hz)))
+    cam_every = (max(1, int(round(options.lidar.rate_hz / options.camera.rate_hz)))
+                 if loop.camera is not None else 0)
+    n_steps = int(round(seconds * options.physics_hz))
+    stamps, truth, odo, est = [], [], [], []
+    kf_truth: list[tuple[float, float, float]] = []
+    n_obs = n_frames = 0
+    spawn = np.asarray(loop.spawn)
+    t0 = time.perf_counter()
+    scan_i = 0
+    status = ctrl.status
+    for step in range(1, n_steps + 1):
+        base.step()
+        if step % steps_per_scan:
+            continue
+        t = base.time_s
+        true = base.true_pose()
+        scan = lidar.scan(true, stamp_s=t)
+        o = base.odometry()
+        odom_w = compose(spawn, np.array([o.x_m, o.y_m, o.theta_rad]))
+        obs: list[Any] = []
+        if cam_every and scan_i % cam_every == 0:
+            image = loop.camera.capture(true)
+            n_frames += 1
+            loop.last_image = image
+            if loop.landmark_camera.enabled:
+                boxes = loop.landmark_camera.detect(image)
+                loop.last_boxes = boxes
+                obs = loop.landmark_camera.observe(image, scan, stamp_s=t, boxes=boxes)
+                n_obs += len(obs)
+        scan_i += 1
+        if loop.slam is not None:
+            n_kf = len(loop.slam.keyframes)
+            e = np.asarray(loop.slam.update(odom_w, scan, obs), dtype=float)
+            kf_truth.extend([true] * (len(loop.slam.keyframes) - n_kf))
+        else:
+            e = odom_w
+        stamps.append(t)
+        truth.append(true)
+        odo.append(odom_w)
+        est.append(e)
+        if on_scan is not None:
+            on_scan(loop, t, true, e, scan)
+        v, w = ctrl.control(t, e, scan)
+        base.drive(v, w)
+        status = ctrl.status
+        if ctrl.done and options.stop_when_done:
+            break
+    wall = time.perf_counter() - t0
+    base.stop()
+    goals: list[GoalOutcome] = []
+    if task == "goto":
+        out = getattr(ctrl, "outcome", None) or GoalOutcome(
+            str(goal), None if ctrl.target is None else tuple(map(float, ctrl.target)),
+            False, "timeout", base.time_s)
+        if out.target_xy is not None:
+            tp = base.true_pose()
+            out.final_distance_m = float(np.hypot(tp[0] - out.target_xy[0],
+                                                  tp[1] - out.target_xy[1]))
+        goals.append(out)
+        if not out.reached:
+            loop.messages.append(f"goal {goal!r}: {out.reason}")
+        status = "goal reached" if out.reached else out.reason
+    elif task == "explore" and status == "running":
+        status = "timeout"
+    estimate = np.asarray(est).reshape(-1, 3)
+    if loop.slam is not None and len(est):
+        traj = np.asarray(loop.slam.trajectory(), dtype=float)
+        if traj.shape == estimate.shape:
+            estimate = traj  # optimised (smoothed) trajectory
+    return SimResult(
+        world=plan.name, task=task, seed=int(seed), sim_time_s=base.time_s, wall_time_s=wall,
+        stamps=np.asarray(stamps), truth=np.asarray(truth).reshape(-1, 3),
+        odometry=np.asarray(odo).reshape(-1, 3), estimate=estimate, status=status,
+        messages=loop.messages, goals=goals, slam=loop.slam,
+        keyframe_truth=np.asarray(kf_truth).reshape(-1, 3), landmark_observations=n_obs,
+        camera_frames=n_frames, path=loop.path, plan=plan, spawn=loop.spawn,
+        scan_rate_hz=options.lidar.rate_hz)

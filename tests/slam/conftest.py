@@ -1,0 +1,6 @@
+"""Make the SLAM test helpers (``slam_sim_helpers``) importable under --import-mode=importlib."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))

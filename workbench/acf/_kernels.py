@@ -1,0 +1,90 @@
+"""Compiled kernels of the detector: boosted trees over all windows of a level."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["scan_level", "window_features"]
+
+
+@njit(cache=True, nogil=True)
+def scan_level(chns, fids, thrs, hs, mh, mw, step, casc_thr):  # pragma: no cover - compiled
+    """Soft-cascade scores of every window of one pyramid level (``acfDetect1``).
+
+    Parameters
+    ----------
+    chns : (C, H, W) float32, padded channels of one level
+    fids : (T, 3) int32, feature index into a flattened (C, mh, mw) window
+    thrs : (T, 3) float32, hs : (T, 4) float32
+    mh, mw : int, window size in cells (``model_ds_pad / shrink``)
+    step : int, window step in cells (``stride / shrink``)
+    casc_thr : float, a window is dropped as soon as its running score < casc_thr
+
+    Returns
+    -------
+    rows, cols : (K,) int64 window top-left cells; scores : (K,) float32
+    """
+    c_n, h, w = chns.shape
+    n_t = fids.shape[0]
+    flat = chns.ravel()
+    offs = np.empty((n_t, 3), np.int64)
+    for t in range(n_t):
+        for k in range(3):
+            f = fids[t, k]
+            c = f // (mh * mw)
+            r = (f % (mh * mw)) // mw
+            q = f % mw
+            offs[t, k] = c * h * w + r * w + q
+    n_r = (h - mh) // step + 1
+    n_c = (w - mw) // step + 1
+    if n_r <= 0 or n_c <= 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32)
+    cap = 1024
+    rows = np.empty(cap, np.int64)
+    cols = np.empty(cap, np.int64)
+    scores = np.empty(cap, np.float32)
+    n = 0
+    for i in range(n_r):
+        for j in range(n_c):
+            base = i * step * w + j * step
+            score = np.float32(0.0)
+            for t in range(n_t):
+                if flat[base + offs[t, 0]] < thrs[t, 0]:
+                    leaf = 0 if flat[base + offs[t, 1]] < thrs[t, 1] else 1
+                else:
+                    leaf = 2 if flat[base + offs[t, 2]] < thrs[t, 2] else 3
+                score += hs[t, leaf]
+                if score <= casc_thr:
+                    break
+            if score > casc_thr:
+                if n == cap:
+                    cap *= 2
+                    rows2 = np.empty(cap, np.int64)
+                    cols2 = np.empty(cap, np.int64)
+                    scores2 = np.empty(cap, np.float32)
+                    rows2[:n] = rows[:n]
+                    cols2[:n] = cols[:n]
+                    scores2[:n] = scores[:n]
+                    rows, cols, scores = rows2, cols2, scores2
+                rows[n] = i * step
+                cols[n] = j * step
+                scores[n] = score
+                n += 1
+    return rows[:n], cols[:n], scores[:n]
+
+
+@njit(cache=True, nogil=True)
+def window_features(chns, rows, cols, mh, mw):  # pragma: no cover - compiled
+    """Flattened (C, mh, mw) windows at top-left cells ``rows, cols`` -> (K, C*mh*mw)."""
+    c_n = chns.shape[0]
+    k = rows.shape[0]
+    out = np.empty((k, c_n * mh * mw), np.float32)
+    for n in range(k):
+        p = 0
+        for c in range(c_n):
+            for r in range(mh):
+                for q in range(mw):
+                    out[n, p] = chns[c, rows[n] + r, cols[n] + q]
+                    p += 1
+    return out

@@ -1,0 +1,256 @@
+"""Sliding-window detection over the channel pyramid (``acfDetect``) and greedy NMS.
+
+All class and aspect models are evaluated on one shared pyramid per image; each
+window runs through its model's trees with a constant soft cascade
+(``casc_thr``), the survivors are mapped back to image boxes, calibrated to a
+confidence in [0, 1] (a logistic fit of the training scores), gated by the layout
+in ``prior`` mode and suppressed per class by greedy NMS over the smaller area
+(``bbNms`` type ``maxg``, overlap 0.65, ``ovrDnm`` ``min``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workbench.acf._kernels import scan_level
+from workbench.acf.boosting import BoostedTrees
+from workbench.acf.options import AcfOptions
+from workbench.acf.prior import (
+    gate_mask,
+    layout_confidences,
+    overlay_image,
+    prior_channels,
+    recover_confidences,
+)
+from workbench.acf.pyramid import Pyramid, chns_pyramid
+from workbench.acf.shapes import ShapeSpec
+from workbench.annotation import Box
+from workbench.errors import WorkbenchError
+from workbench.imageio import as_rgb_uint8
+
+__all__ = ["ShapeModel", "Detector", "nms", "scan_pyramid"]
+
+
+@dataclass
+class ShapeModel:
+    """One boosted classifier: a class, an aspect window and its trees.
+
+    Attributes
+    ----------
+    spec : ShapeSpec
+    trees : BoostedTrees
+    calibration : (2,) float, confidence = 1 / (1 + exp(-(a * score + b)))
+    n_pos, n_neg : training windows of the last stage
+    """
+
+    spec: ShapeSpec
+    trees: BoostedTrees
+    calibration: tuple[float, float] = (1.0, 0.0)
+    n_pos: int = 0
+    n_neg: int = 0
+
+
+def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) -> np.ndarray:
+    """Greedy NMS with overlap = intersection over the smaller area.
+
+    Parameters
+    ----------
+    boxes_xywh : (n, 4) ndarray, (x, y, w, h) pixels
+    scores : (n,) ndarray
+    overlap : suppress a box whose overlap with a kept higher-scoring box exceeds this
+
+    Returns
+    -------
+    (k,) int ndarray, indices kept, best first
+
+    Examples
+    --------
+    >>> b = np.array([[0, 0, 10, 10], [1, 1, 8, 8], [20, 0, 10, 10]], float)
+    >>> nms(b, np.array([0.9, 0.8, 0.7])).tolist()
+    [0, 2]
+    """
+    b = np.asarray(boxes_xywh, float).reshape(-1, 4)
+    order = np.argsort(-np.asarray(scores, float), kind="stable")
+    x0, y0 = b[:, 0], b[:, 1]
+    x1, y1 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
+    area = b[:, 2] * b[:, 3]
+    keep = []
+    alive = np.ones(len(b), bool)
+    for i in order:
+        if not alive[i]:
+            continue
+        keep.append(i)
+        alive[i] = False
+        rest = np.nonzero(alive)[0]
+        if rest.size == 0:
+            break
+        iw = np.minimum(x1[i], x1[rest]) - np.maximum(x0[i], x0[rest])
+        ih = np.minimum(y1[i], y1[rest]) - np.maximum(y0[i], y0[rest])
+        inter = np.clip(iw, 0, None) * np.clip(ih, 0, None)
+        ov = inter / np.minimum(area[i], area[rest])
+        alive[rest[ov > overlap]] = False
+    return np.array(keep, np.int64)
+
+
+def scan_pyramid(
+    pyr: Pyramid, model: ShapeModel, *, stride: int, casc_thr: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Windows of one model over all levels that pass the soft cascade.
+
+    Returns
+    -------
+    boxes : (K, 4) float ndarray, (x, y, w, h) in image pixels of the object window
+    scores : (K,) float32 raw boosted scores
+    where : (K, 3) int ndarray, (level, row, col) of each window in cells
+    """
+    sh = pyr.shrink
+    mh, mw = model.spec.model_ds_pad[0] // sh, model.spec.model_ds_pad[1] // sh
+    off_y = (model.spec.model_ds_pad[0] - model.spec.model_ds[0]) / 2
+    off_x = (model.spec.model_ds_pad[1] - model.spec.model_ds[1]) / 2
+    step = max(1, stride // sh)
+    t = model.trees
+    all_b, all_s, all_w = [], [], []
+    for lev, chns in enumerate(pyr.data):
+        rows, cols, sc = scan_level(chns, t.fids, t.thrs, t.hs, mh, mw, step, casc_thr)
+        if len(sc) == 0:
+            continue
+        sy, sx = pyr.scaleshw[lev]
+        x = (cols * sh - pyr.pad[1] * sh + off_x) / sx
+        y = (rows * sh - pyr.pad[0] * sh + off_y) / sy
+        w = np.full(len(sc), model.spec.model_ds[1] / sx)
+        h = np.full(len(sc), model.spec.model_ds[0] / sy)
+        all_b.append(np.stack([x, y, w, h], axis=1))
+        all_s.append(sc)
+        all_w.append(np.stack([np.full(len(sc), lev), rows, cols], axis=1))
+    if not all_b:
+        return np.zeros((0, 4)), np.zeros(0, np.float32), np.zeros((0, 3), np.int64)
+    return np.concatenate(all_b), np.concatenate(all_s), np.concatenate(all_w)
+
+
+@dataclass
+class Detector:
+    """A multi-class, multi-aspect ACF detector.
+
+    Attributes
+    ----------
+    classes : list of str
+    models : list of ShapeModel (one or more per class)
+    options : AcfOptions (with the fitted ``pyramid.lambdas``)
+    prior : str, ``raw``, ``overlay`` or ``prior``
+    metadata : dict, provenance (data sets, counts, times) saved with the model
+    """
+
+    classes: list[str]
+    models: list[ShapeModel]
+    options: AcfOptions
+    prior: str = "raw"
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        missing = [c for c in self.classes if not any(m.spec.label == c for m in self.models)]
+        if missing:
+            raise WorkbenchError(f"detector has no model for classes {missing}")
+
+    @property
+    def min_ds(self) -> tuple[int, int]:
+        """Smallest object window (h, w) over the models, pixels."""
+        return (min(m.spec.model_ds[0] for m in self.models),
+                min(m.spec.model_ds[1] for m in self.models))
+
+    @property
+    def pad(self) -> tuple[int, int]:
+        """Pyramid padding (y, x) in pixels: the largest context margin of the models."""
+        return (max((m.spec.model_ds_pad[0] - m.spec.model_ds[0]) // 2 for m in self.models),
+                max((m.spec.model_ds_pad[1] - m.spec.model_ds[1]) // 2 for m in self.models))
+
+    def prepare(self, image: np.ndarray, layout: Any = None
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The image the channels see, the prior channels and the face confidences."""
+        image = as_rgb_uint8(image)
+        if self.prior == "raw":
+            return image, None, None
+        if layout is None:
+            conf = recover_confidences(image)
+        else:
+            conf = layout_confidences(layout, image.shape[:2])
+        if self.prior == "overlay":
+            return overlay_image(image, conf), None, conf
+        return image, prior_channels(conf), conf
+
+    def pyramid(self, image: np.ndarray, extra: np.ndarray | None = None) -> Pyramid:
+        """The shared channel pyramid of a prepared image."""
+        return chns_pyramid(image, min_ds=self.min_ds, pad=self.pad,
+                            channel_options=self.options.channels,
+                            options=self.options.pyramid, extra=extra)
+
+    def detect(self, image: np.ndarray, *, layout: Any = None,
+               min_score: float | None = None) -> list[Box]:
+        """Detect every class in an image.
+
+        Parameters
+        ----------
+        image : (H, W, 3) uint8 ndarray, RGB
+        layout : RoomLayout, LayoutAnnotation, (H, W, 6) confidences or (H, W) label
+            map; used in ``overlay`` and ``prior`` modes (None: recovered with
+            :func:`workbench.layout.recover`, cached per image)
+        min_score : drop boxes whose confidence is below this (default: keep all)
+
+        Returns
+        -------
+        list of Box, ``score`` = calibrated confidence in [0, 1]; ``extra`` holds the
+        raw boosted score (``acf_score``) and the aspect model index (``acf_model``)
+        """
+        img = as_rgb_uint8(image)
+        h, w = img.shape[:2]
+        if h < self.min_ds[0] or w < self.min_ds[1]:
+            return []
+        prepared, extra, conf = self.prepare(img, layout)
+        pyr = self.pyramid(prepared, extra)
+        return self.detect_pyramid(pyr, conf=conf, min_score=min_score)
+
+    def detect_pyramid(self, pyr: Pyramid, *, conf: np.ndarray | None = None,
+                       min_score: float | None = None) -> list[Box]:
+        """Detections on a computed pyramid (see :meth:`detect`)."""
+        o = self.options
+        out: list[Box] = []
+        for label in self.classes:
+            boxes, raw, conf_s, which = [], [], [], []
+            for k, m in enumerate(self.models):
+                if m.spec.label != label:
+                    continue
+                b, s, _ = scan_pyramid(pyr, m, stride=o.stride, casc_thr=o.casc_thr)
+                a, c = m.calibration
+                boxes.append(b)
+                raw.append(s)
+                conf_s.append(1.0 / (1.0 + np.exp(-(a * s.astype(float) + c))))
+                which.append(np.full(len(s), k))
+            b = np.concatenate(boxes)
+            if len(b) == 0:
+                continue
+            s = np.concatenate(raw)
+            p = np.concatenate(conf_s)
+            k_idx = np.concatenate(which)
+            if self.prior == "prior" and conf is not None:
+                g = gate_mask(b, conf, label)
+                b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
+            keep = nms(b, p, overlap=o.nms_overlap)[: o.max_detections]
+            for i in keep:
+                if min_score is not None and p[i] < min_score:
+                    continue
+                out.append(Box(*b[i], label=label, score=float(p[i]),
+                               extra={"acf_score": float(s[i]), "acf_model": int(k_idx[i])}))
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``PATH.npz`` + ``PATH.json`` (see :mod:`workbench.acf.model_io`)."""
+        from workbench.acf.model_io import save_detector
+
+        return save_detector(self, path)
+
+    def with_options(self, **changes: Any) -> Detector:
+        """A copy with detection options changed (``casc_thr``, ``stride``, ``pyramid``...)."""
+        return replace(self, options=replace(self.options, **changes))

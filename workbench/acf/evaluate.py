@@ -1,0 +1,55 @@
+"""Run a detector over a data set and measure it (AP in three interpolations, LAMR)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from workbench.acf.detect import Detector
+from workbench.annotation import Box
+from workbench.datasets.base import Dataset
+
+__all__ = ["detect_dataset", "evaluate_detector"]
+
+
+def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool = True,
+                   progress: bool = False) -> list[list[Box]]:
+    """Detections of every image; the annotation's layout is passed when present.
+
+    With ``use_layout=False`` (or no layout in the annotation) the overlay and
+    prior modes recover the layout with :func:`workbench.layout.recover`.
+    """
+    out = []
+    it = range(len(dataset))
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(it, desc="detect", leave=False)
+    for i in it:
+        ann = dataset.annotation(i)
+        layout = ann.layout if (use_layout and detector.prior != "raw") else None
+        out.append(detector.detect(dataset.image(i), layout=layout))
+    return out
+
+
+def evaluate_detector(detector: Detector, dataset: Dataset, *, iou: float = 0.5,
+                      classes: Sequence[str] | None = None, use_layout: bool = True,
+                      progress: bool = False):
+    """Per-class :class:`~workbench.metrics.DetectionEval` of a detector on a data set.
+
+    Ground-truth boxes of the detector's classes smaller than ``min_box_px`` or
+    marked ``ignore`` count as ignore regions.
+    """
+    from workbench.metrics import evaluate_detections
+
+    classes = list(classes or detector.classes)
+    preds = detect_dataset(detector, dataset, use_layout=use_layout, progress=progress)
+    gts = []
+    for ann in dataset.annotations():
+        g = []
+        for b in ann.boxes:
+            if b.label not in classes:
+                continue
+            small = min(b.w, b.h) < detector.options.min_box_px
+            g.append(Box(b.x, b.y, b.w, b.h, b.label, ignore=b.ignore or small))
+        gts.append(g)
+    return evaluate_detections(preds, gts, iou=iou, classes=classes)

@@ -1,0 +1,137 @@
+"""Detector files: ``NAME.npz`` (arrays) + ``NAME.json`` (metadata). Never pickle.
+
+The JSON holds the format version, the options (``dataclasses.asdict``), the
+classes, the prior mode, each aspect model's window and calibration, and the
+training provenance; the ``.npz`` holds each model's tree arrays and is read
+with ``allow_pickle=False``. A file of a newer format version is refused; a
+truncated or corrupt file raises :class:`~workbench.errors.WorkbenchError`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workbench.acf.boosting import BoostedTrees
+from workbench.acf.detect import Detector, ShapeModel
+from workbench.acf.options import PRIOR_MODES, options_from_dict
+from workbench.acf.shapes import ShapeSpec
+from workbench.errors import WorkbenchError
+from workbench.fileio import atomic_write_bytes, atomic_write_text
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "save_detector", "load_detector", "default_model_path"]
+
+FORMAT = "workbench.acf.detector"
+FORMAT_VERSION = 1
+
+
+def _paths(path: str | Path) -> tuple[Path, Path]:
+    p = Path(path)
+    if p.suffix in (".npz", ".json"):
+        p = p.with_suffix("")
+    return p.with_suffix(".npz"), p.with_suffix(".json")
+
+
+def save_detector(detector: Detector, path: str | Path) -> Path:
+    """Write a detector to ``PATH.npz`` + ``PATH.json`` atomically; returns the .npz path."""
+    npz_path, json_path = _paths(path)
+    arrays: dict[str, np.ndarray] = {}
+    models = []
+    for k, m in enumerate(detector.models):
+        arrays[f"m{k}_fids"] = m.trees.fids.astype(np.int32)
+        arrays[f"m{k}_thrs"] = m.trees.thrs.astype(np.float32)
+        arrays[f"m{k}_hs"] = m.trees.hs.astype(np.float32)
+        arrays[f"m{k}_losses"] = m.trees.losses.astype(np.float64)
+        models.append({"label": m.spec.label, "aspect": m.spec.aspect,
+                       "model_ds": list(m.spec.model_ds), "model_ds_pad": list(m.spec.model_ds_pad),
+                       "calibration": list(m.calibration), "n_weak": m.trees.n_weak,
+                       "n_pos": m.n_pos, "n_neg": m.n_neg})
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "classes": detector.classes,
+            "prior": detector.prior, "options": detector.options.to_dict(), "models": models,
+            "metadata": detector.metadata}
+    npz_path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(npz_path, buf.getvalue())
+    atomic_write_text(json_path, json.dumps(_plain(meta), indent=1) + "\n")
+    return npz_path
+
+
+def default_model_path() -> Path:
+    """The shipped door/text/sign model (``workbench/acf/models/default.npz``)."""
+    return Path(str(resources.files("workbench.acf") / "models" / "default.npz"))
+
+
+def load_detector(path: str | Path | None = None) -> Detector:
+    """Read a detector saved by :func:`save_detector`; None loads the shipped default.
+
+    Raises
+    ------
+    WorkbenchError
+        Missing, truncated or corrupt files, another format, a newer format version.
+    """
+    npz_path, json_path = _paths(default_model_path() if path is None else path)
+    for p in (npz_path, json_path):
+        if not p.is_file():
+            raise WorkbenchError("detector file not found; train one with `workbench "
+                                 "train-detector` or pass the .npz of a saved model", path=p)
+    try:
+        meta = json.loads(json_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise WorkbenchError(f"not a readable detector metadata file ({e}); re-save the model",
+                             path=json_path) from e
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise WorkbenchError(f"not a {FORMAT} file", path=json_path)
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise WorkbenchError(f"detector format version {version} is newer than this workbench "
+                             f"reads ({FORMAT_VERSION}); upgrade the workbench", path=json_path)
+    try:
+        with np.load(npz_path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+        raise WorkbenchError(f"truncated or corrupt detector arrays ({e}); re-train or copy the "
+                             f"file again", path=npz_path) from e
+    try:
+        options = options_from_dict(meta["options"], path=str(json_path))
+        prior = meta["prior"]
+        if prior not in PRIOR_MODES:
+            raise WorkbenchError(f"unknown prior mode {prior!r}", path=json_path)
+        models = []
+        for k, m in enumerate(meta["models"]):
+            trees = BoostedTrees(arrays[f"m{k}_fids"], arrays[f"m{k}_thrs"], arrays[f"m{k}_hs"],
+                                 arrays[f"m{k}_losses"])
+            spec = ShapeSpec(m["label"], float(m["aspect"]), tuple(m["model_ds"]),
+                             tuple(m["model_ds_pad"]))
+            if trees.fids.ndim != 2 or trees.fids.shape[1] != 3 or trees.hs.shape[1:] != (4,):
+                raise WorkbenchError(f"model {k} arrays have the wrong shape", path=npz_path)
+            n_feat = (options.channels.n_channels + (3 if prior == "prior" else 0)) * (
+                spec.model_ds_pad[0] // options.channels.shrink) * (
+                spec.model_ds_pad[1] // options.channels.shrink)
+            if trees.fids.size and (trees.fids.min() < 0 or trees.fids.max() >= n_feat):
+                raise WorkbenchError(f"model {k} feature indices out of range", path=npz_path)
+            models.append(ShapeModel(spec, trees, tuple(m["calibration"]), int(m.get("n_pos", 0)),
+                                     int(m.get("n_neg", 0))))
+        return Detector(list(meta["classes"]), models, options, prior,
+                        dict(meta.get("metadata", {})))
+    except (KeyError, TypeError, ValueError) as e:
+        raise WorkbenchError(f"malformed detector file (missing or bad field {e}); re-save the "
+                             f"model", path=json_path) from e
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v

@@ -1,0 +1,203 @@
+"""The room layout as prior knowledge for the detector (thesis 5.3.2, 6.3).
+
+Three modes, one option ``prior``:
+
+``raw``
+    The thesis's baseline: the detector sees the image only.
+``overlay``
+    The thesis's method: the image blended 50/50 with the colours of the
+    surface labels (floor, walls, ceiling) before channels are computed.
+``prior``
+    Ours: the surface-label confidences (floor, walls = left + middle + right,
+    ceiling) as three extra channels aggregated like the others, and windows
+    gated to where the class can be: doors with their centre on a wall and their
+    bottom near the floor, text plates on walls, nothing of these on the ceiling.
+
+Layouts come as a ``RoomLayout`` of :mod:`workbench.layout` (``.confidences``
+(H, W, 6) in :data:`~workbench.annotation.FACES` order), a
+:class:`~workbench.annotation.LayoutAnnotation` (its label map, fields or
+polygons, one-hot), an (H, W, 6) array of confidences or an (H, W) label map.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+
+from workbench.annotation import FACES, LayoutAnnotation
+from workbench.errors import WorkbenchError
+
+__all__ = [
+    "FACE_COLOURS",
+    "layout_confidences",
+    "prior_channels",
+    "overlay_image",
+    "gate_mask",
+    "recover_confidences",
+]
+
+#: RGB colour of each face in FACES order for the ``overlay`` mode.
+FACE_COLOURS: np.ndarray = np.array(
+    [[255, 0, 0],  # floor
+     [0, 255, 0],  # left
+     [0, 0, 255],  # middle
+     [255, 255, 0],  # right
+     [0, 255, 255],  # ceiling
+     [255, 0, 255]],  # object
+    np.float32,
+)
+
+
+def layout_confidences(layout: Any, shape: tuple[int, int]) -> np.ndarray:
+    """Per-pixel face confidences of a layout in any of the accepted forms.
+
+    Parameters
+    ----------
+    layout : RoomLayout, LayoutAnnotation, (H, W, 6) ndarray or (H, W) label map
+    shape : (H, W) of the image in pixels
+
+    Returns
+    -------
+    (H, W, 6) float32 ndarray in FACES order, rows sum to <= 1
+
+    Examples
+    --------
+    >>> lm = np.array([[5, 5], [2, 1]], np.uint8)
+    >>> layout_confidences(lm, (2, 2))[1, 1].tolist()
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    """
+    h, w = shape
+    conf = getattr(layout, "confidences", None)
+    if conf is None and isinstance(layout, LayoutAnnotation):
+        lm = layout.label_map
+        if lm is None:
+            lm = layout.face_map(w, h)
+        conf = _one_hot(np.asarray(lm))
+    elif conf is None and isinstance(layout, np.ndarray):
+        conf = layout if layout.ndim == 3 else _one_hot(layout)
+    if conf is None:
+        raise WorkbenchError(f"layout must be a RoomLayout, LayoutAnnotation, (H, W, 6) "
+                             f"confidences or (H, W) label map, got {type(layout).__name__}")
+    conf = np.asarray(conf, np.float32)
+    if conf.ndim != 3 or conf.shape[2] != len(FACES):
+        raise WorkbenchError(f"layout confidences must be (H, W, {len(FACES)}), got {conf.shape}")
+    if conf.shape[:2] != (h, w):
+        import cv2
+
+        conf = cv2.resize(conf, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, -1)
+    return conf
+
+
+def _one_hot(label_map: np.ndarray) -> np.ndarray:
+    lm = np.asarray(label_map).astype(np.int64)
+    if lm.ndim != 2:
+        raise WorkbenchError(f"label map must be (H, W), got {lm.shape}")
+    out = np.zeros(lm.shape + (len(FACES),), np.float32)
+    valid = (lm >= 1) & (lm <= len(FACES))
+    rr, cc = np.nonzero(valid)
+    out[rr, cc, lm[valid] - 1] = 1.0
+    return out
+
+
+def prior_channels(conf: np.ndarray) -> np.ndarray:
+    """Floor, wall (left + middle + right) and ceiling confidences, (H, W, 3) float32."""
+    return np.stack([conf[..., 0], conf[..., 1:4].sum(axis=2), conf[..., 4]], axis=2)
+
+
+def overlay_image(image: np.ndarray, conf: np.ndarray, *, alpha: float = 0.5) -> np.ndarray:
+    """The image blended with the surface-label colours (thesis figure 5.9).
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB
+    conf : (H, W, 6) float32 confidences
+    alpha : weight of the image (0.5 = 50/50)
+
+    Returns
+    -------
+    (H, W, 3) uint8 RGB; where no face is labelled the image is kept.
+    """
+    colour = conf @ FACE_COLOURS
+    mass = conf.sum(axis=2, keepdims=True)
+    blend = alpha * image.astype(np.float32) + (1 - alpha) * colour
+    blend += (1 - np.minimum(mass, 1)) * (1 - alpha) * image.astype(np.float32)
+    return np.clip(blend + 0.5, 0, 255).astype(np.uint8)
+
+
+#: Gating rule per class: (min wall conf at the centre, max ceiling conf at the centre,
+#: min floor conf in the band under the box bottom or None).
+GATES: dict[str, tuple[float, float, float | None]] = {
+    "door": (0.3, 0.5, 0.2),
+    "text": (0.3, 0.5, None),
+}
+
+
+def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarray:
+    """Which boxes of class ``label`` lie where the class can be (``prior`` mode).
+
+    Doors: the centre on a wall (wall confidence >= 0.3, ceiling < 0.5) and floor
+    confidence >= 0.2 somewhere in the band of +-15 % of the height around the
+    bottom edge (doors stand on the floor line). Text plates: the centre on a
+    wall, not on the ceiling. Other classes (signs hang anywhere) are not gated.
+
+    Parameters
+    ----------
+    boxes_xywh : (n, 4) ndarray, (x, y, w, h) pixels
+    conf : (H, W, 6) float32 confidences
+
+    Returns
+    -------
+    (n,) bool ndarray
+    """
+    n = len(boxes_xywh)
+    rule = GATES.get(label)
+    if rule is None or n == 0:
+        return np.ones(n, bool)
+    min_wall, max_ceil, min_floor = rule
+    h, w = conf.shape[:2]
+    b = np.asarray(boxes_xywh, float)
+    cx = np.clip((b[:, 0] + b[:, 2] / 2).astype(int), 0, w - 1)
+    cy = np.clip((b[:, 1] + b[:, 3] / 2).astype(int), 0, h - 1)
+    wall = conf[cy, cx, 1:4].sum(axis=1)
+    ceil = conf[cy, cx, 4]
+    keep = (wall >= min_wall) & (ceil < max_ceil)
+    if min_floor is not None:
+        floor = conf[..., 0]
+        for i in np.nonzero(keep)[0]:
+            y0 = int(np.clip(b[i, 1] + 0.85 * b[i, 3], 0, h - 1))
+            y1 = int(np.clip(b[i, 1] + 1.15 * b[i, 3], 0, h - 1)) + 1
+            x0 = int(np.clip(b[i, 0], 0, w - 1))
+            x1 = int(np.clip(b[i, 0] + b[i, 2], 0, w - 1)) + 1
+            # a door cut by the image bottom keeps its chance
+            at_border = b[i, 1] + b[i, 3] >= h - 2
+            keep[i] = at_border or floor[y0:y1, x0:x1].max() >= min_floor
+    return keep
+
+
+_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
+
+
+def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarray:
+    """Layout confidences from :func:`workbench.layout.recover`, cached per image.
+
+    Returns
+    -------
+    (H, W, 6) float32 ndarray in FACES order
+    """
+    key = hashlib.sha1(np.ascontiguousarray(image).tobytes()).hexdigest()
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    try:
+        from workbench.layout import recover
+    except ImportError as e:  # pragma: no cover - depends on the layout package
+        raise WorkbenchError("the overlay and prior modes need workbench.layout.recover; "
+                             "pass layout= to detect() or use prior='raw'") from e
+    conf = layout_confidences(recover(image), image.shape[:2])
+    _CACHE[key] = conf
+    while len(_CACHE) > cache_size:
+        _CACHE.popitem(last=False)
+    return conf

@@ -1,0 +1,142 @@
+"""Several aspect-ratio models per class, clustered from the training boxes.
+
+Real doors span w/h from about 0.1 to 0.8; one window shape caps recall near
+0.8 at IoU 0.5 (a 0.4 window on a 0.15 door has IoU 0.375). Each class gets
+1 to 3 models whose aspects are the k-means centres of ``log(w / h)``; every
+model has the same area (``object_training_size`` squared).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from workbench.errors import WorkbenchError
+
+__all__ = ["ShapeSpec", "cluster_aspects", "shape_specs", "assign_shapes"]
+
+
+@dataclass(frozen=True)
+class ShapeSpec:
+    """One detector window of a class.
+
+    Attributes
+    ----------
+    label : str
+    aspect : float, w / h of the object window
+    model_ds : (h, w) int, object window in pixels
+    model_ds_pad : (h, w) int, window with context in pixels (multiples of shrink)
+    """
+
+    label: str
+    aspect: float
+    model_ds: tuple[int, int]
+    model_ds_pad: tuple[int, int]
+
+
+def cluster_aspects(
+    aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 5
+) -> tuple[np.ndarray, np.ndarray]:
+    """k-means (Lloyd, quantile start) on ``log(aspect)``.
+
+    Parameters
+    ----------
+    aspects : (n,) ndarray, w / h of the training boxes
+    n_shapes : number of clusters; None = 1 when the 10-90 % spread of the aspects is
+        under 1.6x, 2 under 3x, else 3; never more than ``n / min_per_shape``
+
+    Returns
+    -------
+    centres : (k,) ndarray, aspects (w / h) in increasing order
+    assignment : (n,) int ndarray, cluster of each box
+
+    Examples
+    --------
+    >>> c, a = cluster_aspects(np.array([0.2, 0.21, 0.19, 0.2, 0.2, 0.6, 0.62, 0.6, 0.58, 0.6]))
+    >>> np.round(c, 2).tolist(), a.tolist()
+    ([0.2, 0.6], [0, 0, 0, 0, 0, 1, 1, 1, 1, 1])
+    """
+    la = np.log(np.asarray(aspects, float))
+    n = len(la)
+    if n == 0:
+        raise WorkbenchError("cluster_aspects needs at least one box")
+    if n_shapes is None:
+        spread = float(np.exp(np.percentile(la, 90) - np.percentile(la, 10)))
+        n_shapes = 1 if spread < 1.6 else (2 if spread < 3.0 else 3)
+    k = int(max(1, min(n_shapes, n // max(min_per_shape, 1), len(np.unique(la)))))
+    centres = np.quantile(la, (np.arange(k) + 0.5) / k)
+    for _ in range(50):
+        assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
+        new = np.array([la[assign == j].mean() if np.any(assign == j) else centres[j]
+                        for j in range(k)])
+        if np.allclose(new, centres):
+            break
+        centres = new
+    order = np.argsort(centres)
+    centres = centres[order]
+    assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
+    return np.exp(centres), assign
+
+
+def shape_specs(
+    label: str,
+    wh: np.ndarray,
+    *,
+    shrink: int = 4,
+    object_training_size: int | None = None,
+    model_ds: tuple[int, int] | None = None,
+    pad_frac: float = 0.15,
+    n_shapes: int | None = None,
+) -> tuple[list[ShapeSpec], np.ndarray]:
+    """The aspect models of one class from its training box sizes.
+
+    Parameters
+    ----------
+    wh : (n, 2) ndarray, box widths and heights in pixels
+
+    Returns
+    -------
+    specs : list of ShapeSpec, aspects increasing
+    assignment : (n,) int ndarray, model of each box
+
+    Examples
+    --------
+    >>> specs, _ = shape_specs("door", np.array([[40.0, 100.0]] * 6), object_training_size=48)
+    >>> specs[0].model_ds, specs[0].model_ds_pad
+    ((76, 32), (100, 48))
+    """
+    wh = np.asarray(wh, float).reshape(-1, 2)
+    if model_ds is not None:
+        centres = np.array([model_ds[1] / model_ds[0]])
+        assign = np.zeros(len(wh), np.int64)
+        sizes = [tuple(int(v) for v in model_ds)]
+    else:
+        centres, assign = cluster_aspects(wh[:, 0] / wh[:, 1], n_shapes=n_shapes)
+        if object_training_size is None:
+            side = float(np.clip(np.percentile(np.sqrt(wh[:, 0] * wh[:, 1]), 10), 20, 48))
+        else:
+            side = float(object_training_size)
+        sizes = []
+        for a in centres:
+            h = _round_to(side / np.sqrt(a), shrink)
+            w = _round_to(side * np.sqrt(a), shrink)
+            sizes.append((max(h, 2 * shrink), max(w, 2 * shrink)))
+    specs = []
+    for h, w in sizes:
+        ph = h + 2 * shrink * int(np.ceil(pad_frac * h / shrink))
+        pw = w + 2 * shrink * int(np.ceil(pad_frac * w / shrink))
+        specs.append(ShapeSpec(label, float(w / h), (int(h), int(w)), (int(ph), int(pw))))
+    return specs, assign
+
+
+def assign_shapes(specs: list[ShapeSpec], wh: np.ndarray) -> np.ndarray:
+    """Index of the spec whose aspect is nearest (in log) to each box ``wh (n, 2)``."""
+    wh = np.asarray(wh, float).reshape(-1, 2)
+    la = np.log(wh[:, 0] / wh[:, 1])
+    centres = np.log([s.aspect for s in specs])
+    return np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
+
+
+def _round_to(v: float, m: int) -> int:
+    return int(max(m, m * round(v / m)))

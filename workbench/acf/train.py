@@ -1,0 +1,507 @@
+"""Training of the ACF detector (``acfTrain``): stages with hard-negative mining.
+
+For each class the training boxes are clustered into aspect models
+(:mod:`workbench.acf.shapes`). Positives are the boxes cropped with context to
+``model_ds_pad`` (and mirrored); negatives are random windows of the shared
+pyramid at stage 0 and, from then on, the highest-scoring false windows of the
+current detector (hard negatives), accumulated up to ``n_acc_neg``. Each stage
+trains real AdaBoost afresh with ``n_weak[stage]`` depth-2 trees; the leaves of
+the last stage are shifted by ``casc_cal`` and a logistic calibration of the
+scores is fitted so that all aspect models of a class speak the same
+confidence.
+
+References
+----------
+.. [1] P. Dollár, R. Appel, S. Belongie, P. Perona, "Fast Feature Pyramids for
+   Object Detection", IEEE TPAMI 36(8), 2014.
+.. [2] MathWorks, ``trainACFObjectDetector`` (NumStages, ObjectTrainingSize,
+   NegativeSamplesFactor, MaxWeakLearners), used by the thesis (5.3.2).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+from typing import Any
+
+import cv2
+import numpy as np
+
+from workbench.acf._kernels import window_features
+from workbench.acf.boosting import BoostedTrees, train_boosted
+from workbench.acf.channels import compute_channels, conv_tri
+from workbench.acf.detect import Detector, ShapeModel, nms, scan_pyramid
+from workbench.acf.options import PRIOR_MODES, AcfOptions
+from workbench.acf.prior import (
+    layout_confidences,
+    overlay_image,
+    prior_channels,
+    recover_confidences,
+)
+from workbench.acf.pyramid import Pyramid, estimate_lambdas
+from workbench.acf.shapes import ShapeSpec, assign_shapes, shape_specs
+from workbench.annotation import Annotation
+from workbench.datasets.base import Dataset
+from workbench.errors import WorkbenchError
+from workbench.imageio import as_rgb_uint8
+
+__all__ = ["train_detector", "crop_window", "box_iou"]
+
+
+@dataclass
+class _Gt:
+    """Training boxes of one image: positives per class and everything to avoid."""
+
+    pos: dict[str, np.ndarray]  # label -> (n, 4) xywh used as positives
+    avoid: dict[str, np.ndarray]  # label -> (m, 4) xywh never sampled as negatives
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Intersection over union of boxes ``a (n, 4)`` and ``b (m, 4)`` (x, y, w, h) -> (n, m).
+
+    Examples
+    --------
+    >>> box_iou(np.array([[0, 0, 2, 2]]), np.array([[1, 0, 2, 2], [5, 5, 1, 1]])).round(3)
+    array([[0.333, 0.   ]])
+    """
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    iw = (np.minimum(a[:, None, 0] + a[:, None, 2], b[None, :, 0] + b[None, :, 2])
+          - np.maximum(a[:, None, 0], b[None, :, 0]))
+    ih = (np.minimum(a[:, None, 1] + a[:, None, 3], b[None, :, 1] + b[None, :, 3])
+          - np.maximum(a[:, None, 1], b[None, :, 1]))
+    inter = np.clip(iw, 0, None) * np.clip(ih, 0, None)
+    union = (a[:, None, 2] * a[:, None, 3]) + (b[None, :, 2] * b[None, :, 3]) - inter
+    return inter / np.maximum(union, 1e-12)
+
+
+def crop_window(
+    image: np.ndarray,
+    box_xywh: Sequence[float],
+    spec: ShapeSpec,
+    *,
+    extra: np.ndarray | None = None,
+    options: AcfOptions | None = None,
+    flip: bool = False,
+) -> np.ndarray:
+    """Channels of a box cropped with context to the model window (a positive).
+
+    The box is reshaped to the model's aspect (same centre and area), grown by
+    ``model_ds_pad / model_ds``, cut from the image (replicated border), resized
+    to ``model_ds_pad`` and turned into smoothed channels, exactly as level 0 of a
+    pyramid without padding.
+
+    Returns
+    -------
+    (C * h * w,) float32 ndarray, the flattened (C, h, w) window
+    """
+    o = options or AcfOptions()
+    x, y, w, h = (float(v) for v in box_xywh)
+    cx, cy = x + w / 2, y + h / 2
+    area = w * h
+    hh = np.sqrt(area / spec.aspect)
+    ww = hh * spec.aspect
+    ph = hh * spec.model_ds_pad[0] / spec.model_ds[0]
+    pw = ww * spec.model_ds_pad[1] / spec.model_ds[1]
+    src = np.array([[cx - pw / 2, cy - ph / 2], [cx + pw / 2, cy - ph / 2],
+                    [cx - pw / 2, cy + ph / 2]], np.float32)
+    out_h, out_w = spec.model_ds_pad
+    dst = np.array([[0, 0], [out_w, 0], [0, out_h]], np.float32)
+    m = cv2.getAffineTransform(src, dst)
+    interp = cv2.INTER_AREA if pw > out_w * 1.5 else cv2.INTER_LINEAR
+    if interp == cv2.INTER_AREA:
+        # area resampling: cut the padded region first, then resize
+        x0, y0 = int(np.floor(cx - pw / 2)), int(np.floor(cy - ph / 2))
+        x1, y1 = int(np.ceil(cx + pw / 2)), int(np.ceil(cy + ph / 2))
+        crop = _cut(image, x0, y0, x1, y1)
+        img = cv2.resize(crop, (out_w, out_h), interpolation=cv2.INTER_AREA)
+        ex = None if extra is None else cv2.resize(_cut(extra, x0, y0, x1, y1), (out_w, out_h),
+                                                   interpolation=cv2.INTER_AREA)
+    else:
+        img = cv2.warpAffine(image, m, (out_w, out_h), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE)
+        ex = None if extra is None else cv2.warpAffine(
+            extra, m, (out_w, out_h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    if ex is not None and ex.ndim == 2:
+        ex = ex[..., None]
+    if flip:
+        img = np.ascontiguousarray(img[:, ::-1])
+        ex = None if ex is None else np.ascontiguousarray(ex[:, ::-1])
+    chns = compute_channels(img, options=o.channels, extra=ex)
+    if o.pyramid.smooth > 0:
+        c = conv_tri(np.ascontiguousarray(chns.transpose(1, 2, 0)), o.pyramid.smooth)
+        chns = c.reshape(c.shape[0], c.shape[1], -1).transpose(2, 0, 1)
+    return np.ascontiguousarray(chns, np.float32).ravel()
+
+
+def _cut(image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    h, w = image.shape[:2]
+    px0, py0 = max(0, -x0), max(0, -y0)
+    px1, py1 = max(0, x1 - w), max(0, y1 - h)
+    sub = image[max(y0, 0):min(y1, h), max(x0, 0):min(x1, w)]
+    if sub.size == 0:
+        sub = image[:1, :1]
+    if px0 or py0 or px1 or py1:
+        sub = cv2.copyMakeBorder(np.ascontiguousarray(sub), py0, py1, px0, px1,
+                                 cv2.BORDER_REPLICATE)
+    return np.ascontiguousarray(sub)
+
+
+def _collect_boxes(
+    dataset: Dataset, classes: Sequence[str], options: AcfOptions
+) -> tuple[list[_Gt], dict[str, int]]:
+    gts: list[_Gt] = []
+    n_small = 0
+    for i in range(len(dataset)):
+        ann: Annotation = dataset.annotation(i)
+        pos: dict[str, list[tuple[float, ...]]] = {c: [] for c in classes}
+        avoid: dict[str, list[tuple[float, ...]]] = {c: [] for c in classes}
+        for b in ann.boxes:
+            if b.label not in pos:
+                continue
+            avoid[b.label].append(b.xywh)
+            if b.ignore or b.visible_fraction < 0.5:
+                continue
+            if min(b.w, b.h) < options.min_box_px:
+                n_small += 1
+                continue
+            pos[b.label].append(b.xywh)
+        gts.append(_Gt({c: np.array(v, float).reshape(-1, 4) for c, v in pos.items()},
+                       {c: np.array(v, float).reshape(-1, 4) for c, v in avoid.items()}))
+    return gts, {"small": n_small}
+
+
+class _Images:
+    """Prepared training images (mode applied), decoded on demand in two threads."""
+
+    def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2) -> None:
+        self.dataset = dataset
+        self.prior = prior
+        self.n_jobs = n_jobs
+
+    def prepare(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        try:
+            img = as_rgb_uint8(self.dataset.image(i))
+        except WorkbenchError:
+            raise
+        except Exception as e:  # a loader's own error: name the sample
+            raise WorkbenchError(f"cannot read image {i} of {self.dataset.name}: {e}") from e
+        if self.prior == "raw":
+            return img, None
+        ann = self.dataset.annotation(i)
+        if ann.layout is not None and (ann.layout.label_map is not None
+                                       or ann.layout.fields is not None or ann.layout.polygons):
+            conf = layout_confidences(ann.layout, img.shape[:2])
+        else:
+            conf = recover_confidences(img)
+        if self.prior == "overlay":
+            return overlay_image(img, conf), None
+        return img, prior_channels(conf)
+
+    def map(self, fn, indices: Sequence[int]) -> Iterator[Any]:
+        """``fn(i, image, extra)`` over indices, two images in flight."""
+        def job(i: int) -> Any:
+            img, ex = self.prepare(i)
+            return fn(i, img, ex)
+
+        if self.n_jobs <= 1:
+            for i in indices:
+                yield job(i)
+            return
+        with ThreadPoolExecutor(self.n_jobs) as pool:
+            yield from pool.map(job, indices)
+
+
+def _progress(it, total: int, desc: str, enabled: bool):
+    if not enabled:
+        return it
+    from tqdm.auto import tqdm
+
+    return tqdm(it, total=total, desc=desc, leave=False)
+
+
+def train_detector(
+    dataset: Dataset,
+    *,
+    classes: Sequence[str],
+    options: AcfOptions | None = None,
+    prior: str = "raw",
+    progress: bool = True,
+    rng: int | np.random.Generator | None = 0,
+    negatives: Dataset | None = None,
+    n_jobs: int = 2,
+) -> Detector:
+    """Train a multi-class, multi-aspect ACF detector.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        Training images with boxes; boxes of other classes are ignored (their
+        windows may be negatives), ``ignore`` boxes are never negatives.
+    classes : sequence of str
+        Class names to detect, e.g. ``("door", "text", "sign")``.
+    options : AcfOptions
+        Defaults: Dollár's (:class:`~workbench.acf.options.AcfOptions`); see
+        :meth:`AcfOptions.from_matlab` for the thesis's MATLAB options.
+    prior : {"raw", "overlay", "prior"}
+        How the room layout is used (:mod:`workbench.acf.prior`); layouts come
+        from the annotations when present, else :func:`workbench.layout.recover`.
+    progress : bool
+        A tqdm progress bar per stage.
+    rng : seed or Generator
+    negatives : Dataset, optional
+        Extra images without the classes, for negatives only.
+    n_jobs : int
+        Images prepared in parallel (threads).
+
+    Returns
+    -------
+    Detector, with ``metadata`` holding the counts, times and data provenance.
+
+    Raises
+    ------
+    WorkbenchError
+        No classes, an unknown prior mode, a class without positives, an empty
+        negative set, or no negative window could be sampled.
+    """
+    t_start = time.perf_counter()
+    opts = options or AcfOptions()
+    gen = np.random.default_rng(rng)
+    classes = [str(c) for c in classes]
+    if not classes:
+        raise WorkbenchError("classes must name at least one class, e.g. classes=['door']")
+    if prior not in PRIOR_MODES:
+        raise WorkbenchError(f"prior must be one of {PRIOR_MODES}, got {prior!r}")
+    if len(dataset) == 0:
+        raise WorkbenchError(f"training set {dataset.name!r} has no images", path=dataset.name)
+    if negatives is not None and len(negatives) == 0:
+        raise WorkbenchError(f"negative set {negatives.name!r} is empty; pass images without "
+                             f"the classes or leave negatives=None", path=negatives.name)
+    gts, counts = _collect_boxes(dataset, classes, opts)
+    if counts["small"]:
+        warnings.warn(f"{dataset.name}: skipped {counts['small']} boxes smaller than "
+                      f"{opts.min_box_px:g} px", stacklevel=2)
+    # ---- aspect models per class
+    specs: list[ShapeSpec] = []
+    for c in classes:
+        wh = np.concatenate([g.pos[c][:, 2:] for g in gts])
+        if len(wh) == 0:
+            raise WorkbenchError(f"class {c!r} has no positive boxes (>= {opts.min_box_px:g} px) "
+                                 f"in {dataset.name}; label some or drop the class",
+                                 path=dataset.name)
+        s, _ = shape_specs(c, wh, shrink=opts.channels.shrink,
+                           object_training_size=opts.object_training_size,
+                           model_ds=opts.model_ds, pad_frac=opts.model_ds_pad_frac,
+                           n_shapes=1 if opts.model_ds is not None else opts.n_shapes)
+        specs.extend(s)
+    images = _Images(dataset, prior, n_jobs)
+    # ---- lambdas (chnsScaling) on a few training images
+    if opts.pyramid.lambdas is None:
+        pick = gen.choice(len(dataset), min(6, len(dataset)), replace=False)
+        prepared = [images.prepare(int(i)) for i in pick]
+        lam = estimate_lambdas([p[0] for p in prepared], channel_options=opts.channels,
+                               extra=None if prior != "prior" else [p[1] for p in prepared])
+        opts = replace(opts, pyramid=replace(opts.pyramid, lambdas=tuple(round(v, 4)
+                                                                          for v in lam)))
+    # ---- positives
+    pos_feats: list[list[np.ndarray]] = [[] for _ in specs]
+    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
+
+    def positives(i: int, img: np.ndarray, ex: np.ndarray | None) -> list[tuple[int, np.ndarray]]:
+        out = []
+        for c in classes:
+            bx = gts[i].pos[c]
+            if len(bx) == 0:
+                continue
+            idx = [k for k, s in enumerate(specs) if s.label == c]
+            which = assign_shapes([specs[k] for k in idx], bx[:, 2:])
+            for b, j in zip(bx, which, strict=True):
+                k = idx[int(j)]
+                out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts)))
+                if opts.flip:
+                    out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
+                                               flip=True)))
+        return out
+
+    for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):
+        for k, f in res:
+            pos_feats[k].append(f)
+    x_pos = []
+    for k, spec in enumerate(specs):
+        if not pos_feats[k]:
+            raise WorkbenchError(f"aspect model {k} of class {spec.label!r} got no positives; "
+                                 f"set n_shapes=1")
+        xp = np.stack(pos_feats[k])
+        if opts.n_pos is not None and len(xp) > opts.n_pos:
+            xp = xp[gen.choice(len(xp), opts.n_pos, replace=False)]
+        x_pos.append(xp)
+    # ---- stages
+    detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior)
+    neg_sets = [ConcatDatasetIndex(dataset, negatives)]
+    x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in
+                               range(len(specs))]
+    stage_log = []
+    for stage, n_weak in enumerate(opts.n_weak):
+        t0 = time.perf_counter()
+        new = _sample_negatives(detector, neg_sets[0], gts, stage, opts, gen, progress,
+                                n_jobs, prior)
+        for k in range(len(specs)):
+            if len(new[k]):
+                x_neg[k] = np.concatenate([new[k], x_neg[k]])[: opts.n_acc_neg]
+        if stage == 0 and any(len(x) == 0 for x in x_neg):
+            raise WorkbenchError(f"no negative windows could be sampled from {dataset.name}: "
+                                 f"images are too small for the model or fully covered by boxes;"
+                                 f" add images without objects (negatives=)")
+        models = []
+        for k, spec in enumerate(specs):
+            if len(x_neg[k]) == 0:  # nothing left to mine: keep the model of the last stage
+                models.append(detector.models[k])
+                continue
+            trees = train_boosted(x_pos[k], x_neg[k], n_weak=n_weak, n_bins=opts.n_bins,
+                                  frac_ftrs=opts.frac_ftrs, rng=gen)
+            models.append(ShapeModel(spec, trees, n_pos=len(x_pos[k]), n_neg=len(x_neg[k])))
+        detector = replace(detector, models=models)
+        stage_log.append({"stage": stage, "n_weak": n_weak,
+                          "n_new_neg": [int(len(v)) for v in new],
+                          "seconds": round(time.perf_counter() - t0, 2)})
+    # ---- casc_cal and calibration
+    models = []
+    for k, m in enumerate(detector.models):
+        t = m.trees
+        trees = BoostedTrees(t.fids, t.thrs, t.hs + np.float32(opts.casc_cal), t.losses)
+        sp = trees.scores(x_pos[k])
+        sn = trees.scores(x_neg[k])
+        models.append(replace(m, trees=trees, calibration=_calibrate(sp, sn)))
+    detector = replace(detector, models=models)
+    detector.metadata.update({
+        "training_data": [dataset.name] + ([negatives.name] if negatives is not None else []),
+        "n_images": len(dataset),
+        "n_positives": {s.label + f"/{k}": int(len(x_pos[k])) for k, s in enumerate(specs)},
+        "n_skipped_small": counts["small"],
+        "stages": stage_log,
+        "train_seconds": round(time.perf_counter() - t_start, 1),
+        "rng": rng if isinstance(rng, int) else None,
+    })
+    return detector
+
+
+class ConcatDatasetIndex:
+    """(dataset, index) pairs over the training set and the optional negative set."""
+
+    def __init__(self, dataset: Dataset, negatives: Dataset | None) -> None:
+        self.parts = [dataset] + ([negatives] if negatives is not None else [])
+
+    def pairs(self) -> list[tuple[int, int]]:
+        return [(p, i) for p, d in enumerate(self.parts) for i in range(len(d))]
+
+
+def _empty_trees() -> BoostedTrees:
+    return BoostedTrees(np.zeros((0, 3), np.int32), np.zeros((0, 3), np.float32),
+                        np.zeros((0, 4), np.float32), np.zeros(0))
+
+
+def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, gts: list[_Gt],
+                      stage: int, opts: AcfOptions, gen: np.random.Generator, progress: bool,
+                      n_jobs: int, prior: str) -> list[np.ndarray]:
+    """Random windows (stage 0) or hard negatives (later stages) for every model."""
+    n_models = len(detector.models)
+    want = opts.n_neg
+    got: list[list[np.ndarray]] = [[] for _ in range(n_models)]
+    counts = np.zeros(n_models, int)
+    pairs = source.pairs()
+    order = gen.permutation(len(pairs))
+    seeds = gen.integers(0, 2**31, len(pairs))
+    sets = [_Images(d, prior, 1) for d in source.parts]
+    sh = opts.channels.shrink
+    # few images: take more windows from each so that a stage still gets ~n_neg
+    per_image = max(opts.n_per_neg, int(np.ceil(want / max(len(pairs), 1))))
+
+    def job(j: int) -> list[np.ndarray]:
+        part, i = pairs[j]
+        img, ex = sets[part].prepare(i)
+        if img.shape[0] < detector.min_ds[0] or img.shape[1] < detector.min_ds[1]:
+            return [np.zeros((0, 0), np.float32)] * n_models
+        pyr = detector.pyramid(img, ex)
+        r = np.random.default_rng(seeds[j])
+        out = []
+        for _k, m in enumerate(detector.models):
+            avoid = gts[i].avoid[m.spec.label] if part == 0 else np.zeros((0, 4))
+            if stage == 0:
+                b, where = _random_windows(pyr, m.spec, sh, per_image * 4, r)
+                score = r.random(len(b))
+            else:
+                b, score, where = scan_pyramid(pyr, m, stride=opts.stride,
+                                               casc_thr=opts.casc_thr)
+            if len(b) and len(avoid):
+                ok = box_iou(b, avoid).max(axis=1) < 0.3
+                b, score, where = b[ok], score[ok], where[ok]
+            if len(b) == 0:
+                out.append(np.zeros((0, 0), np.float32))
+                continue
+            keep = nms(b, score, overlap=opts.nms_overlap)[:per_image]
+            out.append(_features_at(pyr, m.spec, where[keep], sh))
+        return out
+
+    chunk = max(2, 2 * n_jobs)
+    done = 0
+    bar = _progress(iter(()), len(pairs), f"stage {stage} negatives", progress)
+    with ThreadPoolExecutor(max(1, n_jobs)) as pool:
+        while done < len(order) and counts.min() < want:
+            batch = order[done: done + chunk]
+            done += len(batch)
+            for res in pool.map(job, batch):
+                for k, f in enumerate(res):
+                    if len(f) and counts[k] < want:
+                        got[k].append(f[: want - counts[k]])
+                        counts[k] += len(got[k][-1])
+            if hasattr(bar, "update"):
+                bar.update(len(batch))
+    if hasattr(bar, "close"):
+        bar.close()
+    return [np.concatenate(g) if g else np.zeros((0, 0), np.float32) for g in got]
+
+
+def _random_windows(pyr: Pyramid, spec: ShapeSpec, sh: int, n: int,
+                    r: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    mh, mw = spec.model_ds_pad[0] // sh, spec.model_ds_pad[1] // sh
+    levels = [k for k, d in enumerate(pyr.data) if d.shape[1] >= mh and d.shape[2] >= mw]
+    if not levels:
+        return np.zeros((0, 4)), np.zeros((0, 3), np.int64)
+    # levels weighted by their number of windows
+    sizes = np.array([(pyr.data[k].shape[1] - mh + 1) * (pyr.data[k].shape[2] - mw + 1)
+                      for k in levels], float)
+    lev = r.choice(levels, n, p=sizes / sizes.sum())
+    rows = np.array([r.integers(0, pyr.data[k].shape[1] - mh + 1) for k in lev])
+    cols = np.array([r.integers(0, pyr.data[k].shape[2] - mw + 1) for k in lev])
+    off_y = (spec.model_ds_pad[0] - spec.model_ds[0]) / 2
+    off_x = (spec.model_ds_pad[1] - spec.model_ds[1]) / 2
+    sy, sx = pyr.scaleshw[lev, 0], pyr.scaleshw[lev, 1]
+    b = np.stack([(cols * sh - pyr.pad[1] * sh + off_x) / sx,
+                  (rows * sh - pyr.pad[0] * sh + off_y) / sy,
+                  spec.model_ds[1] / sx, spec.model_ds[0] / sy], axis=1)
+    return b, np.stack([lev, rows, cols], axis=1).astype(np.int64)
+
+
+def _features_at(pyr: Pyramid, spec: ShapeSpec, where: np.ndarray, sh: int) -> np.ndarray:
+    mh, mw = spec.model_ds_pad[0] // sh, spec.model_ds_pad[1] // sh
+    out = []
+    for lev in np.unique(where[:, 0]):
+        sel = where[where[:, 0] == lev]
+        out.append(window_features(pyr.data[int(lev)], sel[:, 1].astype(np.int64),
+                                   sel[:, 2].astype(np.int64), mh, mw))
+    return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+
+
+def _calibrate(scores_pos: np.ndarray, scores_neg: np.ndarray) -> tuple[float, float]:
+    """Logistic fit ``P(object | score)`` on the training scores (Platt scaling)."""
+    from sklearn.linear_model import LogisticRegression
+
+    x = np.r_[scores_pos, scores_neg].reshape(-1, 1)
+    y = np.r_[np.ones(len(scores_pos)), np.zeros(len(scores_neg))]
+    if len(np.unique(y)) < 2:
+        return (1.0, 0.0)
+    lr = LogisticRegression(C=1.0).fit(x, y)
+    return (float(lr.coef_[0, 0]), float(lr.intercept_[0]))

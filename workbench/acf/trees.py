@@ -1,0 +1,194 @@
+"""Depth-2 decision trees on quantised single-pixel channel features.
+
+The weak learner of ACF (``binaryTreeTrain``): features are quantised to
+``n_bins`` levels per feature; each node picks the feature and threshold of
+least weighted Gini impurity from per-feature class histograms; leaves hold
+half the log-ratio of the positive and negative weights, clipped to [-4, 4]
+(real AdaBoost, Friedman, Hastie, Tibshirani 2000).
+
+A tree is stored as three node features ``fids (3,)``, thresholds ``thrs (3,)``
+in raw feature units (``x < thr`` goes left) and four leaves ``hs (4,)``: node 0
+is the root, nodes 1 and 2 its left and right children, leaf ``2 * right0 +
+right_child``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["Quantizer", "fit_quantizer", "train_tree", "tree_leaves"]
+
+
+@dataclass(frozen=True)
+class Quantizer:
+    """Per-feature linear quantisation ``bin = floor((x - x_min) / x_step)``.
+
+    Attributes
+    ----------
+    x_min, x_step : (F,) float32 ndarray
+    n_bins : int
+    """
+
+    x_min: np.ndarray
+    x_step: np.ndarray
+    n_bins: int
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Quantise ``x (n, F)`` to ``(F, n)`` uint8 (feature-major for the histograms)."""
+        q = np.floor((x - self.x_min) / self.x_step)
+        q = np.clip(q, 0, self.n_bins - 1).astype(np.uint8)
+        return np.ascontiguousarray(q.T)
+
+    def threshold(self, fid: int, t: int) -> float:
+        """Raw threshold equivalent to ``bin <= t`` going left (``x < thr``)."""
+        return float(self.x_min[fid] + self.x_step[fid] * (t + 1))
+
+
+def fit_quantizer(x: np.ndarray, n_bins: int = 256) -> Quantizer:
+    """Quantiser spanning each feature's range over the training data ``x (n, F)``.
+
+    Examples
+    --------
+    >>> q = fit_quantizer(np.array([[0.0], [1.0]]), n_bins=4)
+    >>> q(np.array([[0.0], [0.5], [1.0]])).tolist()
+    [[0, 1, 2]]
+    """
+    x_min = x.min(axis=0).astype(np.float64) - 0.01
+    x_max = x.max(axis=0).astype(np.float64) + 0.01
+    step = (x_max - x_min) / (n_bins - 1)
+    return Quantizer(x_min.astype(np.float32), step.astype(np.float32), int(n_bins))
+
+
+@njit(parallel=True, cache=True)
+def _histograms(xt, w, y, idx, fids, n_bins):  # pragma: no cover - compiled
+    k = fids.shape[0]
+    hp = np.zeros((k, n_bins), np.float64)
+    hn = np.zeros((k, n_bins), np.float64)
+    for j in prange(k):
+        f = fids[j]
+        row = xt[f]
+        for ii in range(idx.shape[0]):
+            i = idx[ii]
+            if y[i]:
+                hp[j, row[i]] += w[i]
+            else:
+                hn[j, row[i]] += w[i]
+    return hp, hn
+
+
+@njit(cache=True)
+def _split_search(hp, hn):  # pragma: no cover - compiled
+    """Row and bin of least Gini impurity ``2 p n / (p + n)`` summed over both sides."""
+    k, n_bins = hp.shape
+    best_g = np.inf
+    best_j = 0
+    best_t = n_bins - 1
+    for j in range(k):
+        tp = 0.0
+        tn = 0.0
+        for b in range(n_bins):
+            tp += hp[j, b]
+            tn += hn[j, b]
+        cp = 0.0
+        cn = 0.0
+        for b in range(n_bins - 1):
+            cp += hp[j, b]
+            cn += hn[j, b]
+            rp = tp - cp
+            rn = tn - cn
+            g = 0.0
+            if cp + cn > 0:
+                g += 2 * cp * cn / (cp + cn)
+            if rp + rn > 0:
+                g += 2 * rp * rn / (rp + rn)
+            if g < best_g:
+                best_g = g
+                best_j = j
+                best_t = b
+    return best_j, best_t, best_g
+
+
+def train_tree(
+    xt: np.ndarray,
+    w: np.ndarray,
+    y: np.ndarray,
+    quant: Quantizer,
+    *,
+    frac_ftrs: float = 1.0,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Train one depth-2 tree on weighted samples.
+
+    Parameters
+    ----------
+    xt : (F, n) uint8 ndarray, quantised features (feature-major)
+    w : (n,) float64 ndarray, sample weights (sum 1)
+    y : (n,) bool ndarray, True for positives
+    quant : Quantizer used to make ``xt``
+    frac_ftrs : fraction of features tried at each node
+    rng : Generator for the feature subsets
+
+    Returns
+    -------
+    fids : (3,) int32, thrs : (3,) float32, hs : (4,) float32,
+    leaf : (n,) int8 leaf index of each training sample
+    """
+    n_f = xt.shape[0]
+    rng = rng or np.random.default_rng(0)
+
+    def pick() -> np.ndarray:
+        if frac_ftrs >= 1:
+            return np.arange(n_f, dtype=np.int64)
+        k = max(1, int(round(n_f * frac_ftrs)))
+        return np.sort(rng.choice(n_f, k, replace=False)).astype(np.int64)
+
+    fids = np.zeros(3, np.int32)
+    tbin = np.zeros(3, np.int64)
+    n = xt.shape[1]
+    all_idx = np.arange(n, dtype=np.int64)
+    f_root = pick()
+    hp, hn = _histograms(xt, w, y, all_idx, f_root, quant.n_bins)
+    j, tbin[0], _ = _split_search(hp, hn)
+    fids[0] = f_root[j]
+    right0 = xt[fids[0]] > tbin[0]
+    if frac_ftrs >= 1:
+        # histogram subtraction: count the smaller child, subtract from the parent
+        small = 1 if (~right0).sum() <= right0.sum() else 2
+        mask = ~right0 if small == 1 else right0
+        sp, sn = _histograms(xt, w, y, all_idx[mask], f_root, quant.n_bins)
+        child_h = {small: (sp, sn), 3 - small: (hp - sp, hn - sn)}
+        for node in (1, 2):
+            j, tbin[node], _ = _split_search(*child_h[node])
+            fids[node] = f_root[j]
+    else:
+        for node, mask in ((1, ~right0), (2, right0)):
+            f_node = pick()
+            cp, cn = _histograms(xt, w, y, all_idx[mask], f_node, quant.n_bins)
+            j, tbin[node], _ = _split_search(cp, cn)
+            fids[node] = f_node[j]
+    child = np.where(right0, xt[fids[2]] > tbin[2], xt[fids[1]] > tbin[1])
+    leaf = (2 * right0 + child).astype(np.int8)
+    wp = np.bincount(leaf, weights=w * y, minlength=4)
+    wn = np.bincount(leaf, weights=w * ~y, minlength=4)
+    eps = 1e-10
+    hs = np.clip(0.5 * np.log((wp + eps) / (wn + eps)), -4, 4).astype(np.float32)
+    thrs = np.array([quant.threshold(int(f), int(t)) for f, t in zip(fids, tbin, strict=True)],
+                    np.float32)
+    return fids, thrs, hs, leaf
+
+
+def tree_leaves(x: np.ndarray, fids: np.ndarray, thrs: np.ndarray) -> np.ndarray:
+    """Leaf index of raw features ``x (n, F)`` in trees ``fids, thrs (T, 3)`` -> (n, T).
+
+    Examples
+    --------
+    >>> tree_leaves(np.array([[0.0, 5.0]]), np.array([[0, 1, 1]]), np.array([[1.0, 2.0, 9.0]]))
+    array([[1]])
+    """
+    r0 = x[:, fids[:, 0]] >= thrs[:, 0]
+    c1 = x[:, fids[:, 1]] >= thrs[:, 1]
+    c2 = x[:, fids[:, 2]] >= thrs[:, 2]
+    return (2 * r0 + np.where(r0, c2, c1)).astype(np.int64)

@@ -1,0 +1,128 @@
+"""Layout models as ``.npz`` arrays + JSON metadata (never pickle).
+
+A model is two files side by side: ``NAME.npz`` (the surface-label trees and the
+layout scorer as plain arrays, loaded with ``allow_pickle=False``) and
+``NAME.json`` (format version, the options via :func:`dataclasses.asdict`, the
+training data provenance, and the command that rebuilt it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workbench.errors import WorkbenchError
+from workbench.fileio import atomic_write_bytes, atomic_write_json, read_json
+from workbench.layout.options import LayoutOptions, options_from_dict
+from workbench.layout.scoring import ScorerFit
+from workbench.layout.trees import BoostedTrees
+
+__all__ = ["LayoutModel", "load_model", "save_model", "FORMAT_VERSION", "DEFAULT_MODEL"]
+
+FORMAT_VERSION = 1
+DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "default.npz"
+
+
+@dataclass
+class LayoutModel:
+    """A trained layout model.
+
+    Attributes
+    ----------
+    surface : BoostedTrees
+        Region classifier over :data:`~workbench.layout.surface.FEATURE_NAMES`;
+        classes are FACE_CODES 1..6.
+    scorer : ScorerFit
+        Linear candidate scorer.
+    options : LayoutOptions
+        The options the model was trained with (and is used with by default).
+    meta : dict
+        Provenance: data specs, counts, command, training figures.
+    """
+
+    surface: BoostedTrees
+    scorer: ScorerFit
+    options: LayoutOptions = field(default_factory=LayoutOptions)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+def _json_path(path: Path) -> Path:
+    return path.with_suffix(".json")
+
+
+def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
+    """Write ``path`` (.npz) and its ``.json`` sidecar atomically."""
+    p = Path(path)
+    if p.suffix != ".npz":
+        raise WorkbenchError("a layout model file must end in .npz", path=p)
+    arrays = model.surface.to_arrays("surface_")
+    arrays.update(scorer_weights=model.scorer.weights, scorer_mean=model.scorer.mean,
+                  scorer_std=model.scorer.std)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(p, buf.getvalue(), keep_previous=False)
+    meta = {"format": "workbench.layout", "format_version": FORMAT_VERSION,
+            "options": dataclasses.asdict(model.options), **{k: v for k, v in model.meta.items()
+                                                           if k not in ("format", "options")}}
+    meta["format_version"] = FORMAT_VERSION
+    atomic_write_json(_json_path(p), meta, keep_previous=False)
+    return p
+
+
+def load_model(path: str | PathLike[str] | None = None) -> LayoutModel:
+    """Load a layout model; ``None`` loads the default model shipped in the package.
+
+    Parameters
+    ----------
+    path : path, optional
+        ``NAME.npz`` (its ``NAME.json`` must sit beside it).
+
+    Returns
+    -------
+    LayoutModel
+
+    Raises
+    ------
+    WorkbenchError
+        Missing or corrupt files, or a format version newer than this code reads.
+
+    Examples
+    --------
+    >>> m = load_model()
+    >>> m.meta["format_version"] <= FORMAT_VERSION
+    True
+    """
+    p = Path(path) if path is not None else DEFAULT_MODEL
+    if not p.is_file():
+        fix = ("rebuild it with `workbench train-layout ... --out " + str(p) + "`"
+               if path is None else "check the path or train one with `workbench train-layout`")
+        raise WorkbenchError(f"layout model not found; {fix}", path=p)
+    jp = _json_path(p)
+    if not jp.is_file():
+        raise WorkbenchError(f"model metadata {jp.name} missing beside the .npz; copy both files",
+                             path=p)
+    meta = read_json(jp)
+    if not isinstance(meta, dict) or meta.get("format") != "workbench.layout":
+        raise WorkbenchError("not a workbench layout model (format field missing)", path=jp)
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise WorkbenchError(f"model format version {version!r} is newer than this workbench "
+                             f"reads ({FORMAT_VERSION}); upgrade scene-workbench", path=jp)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        surface = BoostedTrees.from_arrays(arrays, "surface_")
+        scorer = ScorerFit(arrays["scorer_weights"], arrays["scorer_mean"], arrays["scorer_std"],
+                           [])
+    except (KeyError, ValueError, OSError) as e:
+        raise WorkbenchError(f"corrupt layout model ({e}); retrain with `workbench "
+                             "train-layout`", path=p) from e
+    options = options_from_dict(meta.get("options", {}))
+    return LayoutModel(surface, scorer, options, meta)

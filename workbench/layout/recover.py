@@ -1,0 +1,329 @@
+"""Room layout recovery from one image: the ``recover`` entry point.
+
+The pipeline of Hedau et al. (2009) as described in the thesis (4.2.4.1.1 and
+5.3.1): line segments -> three orthogonal vanishing points -> box candidates
+from pairs of rays -> surface labels (geometric context) -> candidates scored
+by a learned linear function of perspective and surface-label features -> the
+best box refined by a local search over its four rays.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from workbench.annotation import FACE_CODES, FACES
+from workbench.errors import WorkbenchError
+from workbench.imageio import as_rgb_uint8
+from workbench.layout.candidates import (
+    _corners,
+    box_lines,
+    face_polygons,
+    generate_candidates,
+    label_grid,
+)
+from workbench.layout.lines import detect_lines
+from workbench.layout.model_io import LayoutModel, load_model
+from workbench.layout.options import LayoutOptions
+from workbench.layout.scoring import (
+    candidate_features,
+    grid_channels,
+    grid_points,
+    resize_channels,
+)
+from workbench.layout.surface import (
+    SurfaceContext,
+    pixel_confidences,
+    prepare_surface_context,
+    region_features,
+)
+from workbench.layout.vanishing import VanishingPoints, estimate_vanishing_points
+
+__all__ = ["RoomLayout", "RankedCandidate", "recover", "surface_confidences"]
+
+
+@dataclass
+class RankedCandidate:
+    """One scored box hypothesis.
+
+    Attributes
+    ----------
+    params : (4,) ndarray
+        Ray offsets ``(t_left, t_right, t_top, t_bottom)`` (see
+        :mod:`workbench.layout.candidates`).
+    corners : (4, 2) ndarray
+        Middle-wall corners TL, TR, BR, BL in pixels (may be outside the image).
+    score : float
+        Learned score (higher is better).
+    """
+
+    params: np.ndarray
+    corners: np.ndarray
+    score: float
+
+
+@dataclass
+class RoomLayout:
+    """The recovered room box.
+
+    Attributes
+    ----------
+    found : bool
+        False when the image gave no usable layout (see ``reason``).
+    reason : str
+        Why not found; empty when found.
+    faces : dict of str -> (N, 2) ndarray
+        Visible face polygons ``(x, y)`` in pixels, names from ``BOX_FACES``.
+    corners : (K, 2) ndarray
+        Layout key points in pixels: room corners inside the image and where
+        face boundaries meet the image border.
+    candidates : list of RankedCandidate
+        The best ``top_k`` candidates, best first.
+    label_map : (H, W) uint8 ndarray
+        Face of each pixel of the best box (FACE_CODES; an empty-room map like
+        Hedau's ``fields``). All zeros when not found.
+    confidences : (H, W, 6) float32 ndarray
+        Surface-label confidences in FACES order (floor, left, middle, right,
+        ceiling, object), each pixel summing to 1 (uniform when not found).
+    surface_labels : (H, W) uint8 ndarray
+        Arg-max surface label (FACE_CODES, object = 6).
+    vp : (3, 3) ndarray
+        Rows: unit vanishing directions in the camera frame (x right, y down, z
+        forward): vertical, lateral, depth.
+    vp_image : (3, 3) ndarray
+        Homogeneous image points of ``vp`` in pixels.
+    focal : float
+        Focal length in pixels.
+    free_floor : (N, 2) ndarray
+        Polygon of the floor not covered by objects (largest part), pixels.
+    segments : (S, 4) ndarray
+        Line segments ``(x0, y0, x1, y1)`` in pixels.
+    membership : (S,) int ndarray
+        Vanishing point index of each segment (-1 none).
+    image_scale : float
+        Result pixels per input pixel (< 1 when a huge input was downscaled).
+    timings : dict of str -> float
+        Seconds per stage.
+    """
+
+    found: bool
+    reason: str
+    faces: dict = field(default_factory=dict)
+    corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    candidates: list = field(default_factory=list)
+    label_map: np.ndarray | None = None
+    confidences: np.ndarray | None = None
+    surface_labels: np.ndarray | None = None
+    vp: np.ndarray = field(default_factory=lambda: np.eye(3))
+    vp_image: np.ndarray = field(default_factory=lambda: np.eye(3))
+    focal: float = 0.0
+    free_floor: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    membership: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    image_scale: float = 1.0
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def best(self) -> RankedCandidate | None:
+        """The top candidate, or None."""
+        return self.candidates[0] if self.candidates else None
+
+
+def surface_confidences(ctx: SurfaceContext, model: LayoutModel) -> np.ndarray:
+    """(h, w, 6) confidences at the working resolution of ``ctx``."""
+    cols = np.asarray(model.surface.classes, int) - 1
+    probas = []
+    for seg in ctx.segmentations:
+        p = model.surface.predict_proba(region_features(ctx, seg))
+        full = np.zeros((p.shape[0], len(FACES)))
+        full[:, cols] = p
+        probas.append(full)
+    return pixel_confidences(ctx, probas)
+
+
+def _score(vp_image, params, xy, channels, model, opts_grid):
+    chunk = opts_grid.chunk
+    out = np.empty(len(params))
+    for i in range(0, len(params), chunk):
+        lab = label_grid(vp_image, params[i:i + chunk], xy)
+        out[i:i + chunk] = model.scorer.score(candidate_features(
+            lab, channels, (opts_grid.grid_h, opts_grid.grid_w)))
+    return out
+
+
+def _refine(vp_image, best, steps, xy, channels, model, rounds, opts_grid):
+    p = best.copy()
+    s_best = _score(vp_image, p[None], xy, channels, model, opts_grid)[0]
+    step = steps.copy()
+    for _ in range(rounds):
+        for _ in range(4):
+            trials = []
+            for j in range(4):
+                for m in (-1.0, -0.5, 0.5, 1.0):
+                    q = p.copy()
+                    q[j] += m * step[j]
+                    if (j % 2 == 0 and q[j] < 0) or (j % 2 == 1 and q[j] > 0):
+                        trials.append(q)
+            if not trials:
+                break
+            trials = np.array(trials)
+            s = _score(vp_image, trials, xy, channels, model, opts_grid)
+            k = int(np.argmax(s))
+            if s[k] <= s_best:
+                break
+            p, s_best = trials[k], s[k]
+        step = step / 2.0
+    return p, s_best
+
+
+def _key_points(faces, width, height):
+    pts = []
+    frame = np.array([[0, 0], [width, 0], [width, height], [0, height]], float)
+    for poly in faces.values():
+        for v in poly:
+            if np.min(np.linalg.norm(frame - v, axis=1)) < 1.0:
+                continue
+            if all(np.linalg.norm(v - q) > 2.0 for q in pts):
+                pts.append(v)
+    return np.array(pts).reshape(-1, 2)
+
+
+def _free_floor(label_map, surface_labels):
+    mask = ((label_map == FACE_CODES["floor"]) &
+            (surface_labels != FACE_CODES["object"])).astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return np.zeros((0, 2))
+    c = max(contours, key=cv2.contourArea)
+    c = cv2.approxPolyDP(c, 2.0, True)
+    return c.reshape(-1, 2).astype(np.float64)
+
+
+def _not_found(reason, h, w, timings, scale, vps: VanishingPoints | None = None, segs=None):
+    out = RoomLayout(False, reason, label_map=np.zeros((h, w), np.uint8),
+                     confidences=np.full((h, w, len(FACES)), 1.0 / len(FACES), np.float32),
+                     surface_labels=np.zeros((h, w), np.uint8), image_scale=scale,
+                     timings=timings)
+    if vps is not None:
+        out.vp, out.vp_image, out.focal = vps.directions, vps.vp_image, vps.focal
+        out.membership = vps.membership
+    if segs is not None:
+        out.segments = segs
+    return out
+
+
+def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
+            options: LayoutOptions | None = None, focal: float | None = None) -> RoomLayout:
+    """Recover the room box of one image.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB ndarray
+        The photo (grayscale, RGBA and 16-bit inputs are converted).
+    model : LayoutModel or path, optional
+        Trained model; None loads the shipped default (:func:`load_model`).
+    options : LayoutOptions, optional
+        Pipeline options; None uses the model's training options.
+    focal : float, optional
+        Known focal length in pixels (estimated when None).
+
+    Returns
+    -------
+    RoomLayout
+        ``found=False`` with a reason for tiny, blank, line-free or non-Manhattan
+        images. Images larger than ``options.max_side_px`` are downscaled with a
+        warning and the result describes the downscaled image (``image_scale``).
+
+    Examples
+    --------
+    >>> im = np.full((120, 160, 3), 128, np.uint8)  # blank: no lines
+    >>> r = recover(im)
+    >>> r.found, r.reason.startswith("only 0 line segments")
+    (False, True)
+    """
+    t_all = time.perf_counter()
+    timings: dict[str, float] = {}
+    if not isinstance(model, LayoutModel):
+        model = load_model(model)
+    opts = options or model.options
+    if not isinstance(opts, LayoutOptions):
+        raise WorkbenchError(f"options must be a LayoutOptions, got {type(opts).__name__}")
+    arr = np.asarray(image)
+    if arr.ndim not in (2, 3) or arr.size == 0:
+        raise WorkbenchError(f"image must be an (H, W, 3) RGB array, got shape {arr.shape}")
+    image = as_rgb_uint8(arr)
+    h, w = image.shape[:2]
+    scale = 1.0
+    if max(h, w) > opts.max_side_px:
+        scale = opts.max_side_px / max(h, w)
+        warnings.warn(f"image {w}x{h} px is larger than {opts.max_side_px} px; downscaled by "
+                      f"{scale:.3f} (the result describes the downscaled image)", stacklevel=2)
+        image = cv2.resize(image, (round(w * scale), round(h * scale)),
+                           interpolation=cv2.INTER_AREA)
+        h, w = image.shape[:2]
+        if focal is not None:
+            focal = focal * scale
+    if min(h, w) < opts.min_side_px:
+        return _not_found(f"image is {w}x{h} px; need at least {opts.min_side_px} px per side",
+                          h, w, timings, scale)
+
+    t = time.perf_counter()
+    lines = detect_lines(image, options=opts.lines)
+    timings["lines"] = time.perf_counter() - t
+    t = time.perf_counter()
+    vps = estimate_vanishing_points(lines.segments, (h, w), focal=focal, options=opts.vanishing)
+    timings["vanishing"] = time.perf_counter() - t
+    if not vps.found:
+        return _not_found(vps.reason, h, w, timings, scale, vps, lines.segments)
+    if abs(vps.vp_image[2, 2]) < 1e-9:
+        return _not_found("depth vanishing point at infinity (camera faces no wall)", h, w,
+                          timings, scale, vps, lines.segments)
+
+    t = time.perf_counter()
+    ctx = prepare_surface_context(image, lines.segments, vps.membership, vps.vp_image,
+                                  options=opts.surface)
+    conf_small = surface_confidences(ctx, model)
+    timings["surface"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    cands = generate_candidates(vps.vp_image, w, h, options=opts.candidates)
+    xy = grid_points(w, h, opts.scoring)
+    channels = grid_channels(conf_small, ctx.line_maps, opts.scoring)
+    scores = _score(vps.vp_image, cands.params, xy, channels, model, opts.scoring)
+    timings["scoring"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    order = np.argsort(-scores, kind="stable")
+    best = cands.params[order[0]]
+    span = np.ptp(cands.params, axis=0) / (opts.candidates.n_rays + 2)
+    refined, s_ref = _refine(vps.vp_image, best, np.maximum(span, 1.0), xy, channels, model,
+                             opts.refine_rounds, opts.scoring)
+    top = [RankedCandidate(refined, _corners(box_lines(vps.vp_image, refined[None]))[0],
+                           float(s_ref))]
+    for i in order[: opts.top_k]:
+        if len(top) >= opts.top_k:
+            break
+        if np.allclose(cands.params[i], refined):
+            continue
+        top.append(RankedCandidate(cands.params[i], cands.corners[i], float(scores[i])))
+    faces = face_polygons(vps.vp_image, refined, w, h)
+    yy, xx = np.mgrid[0:h, 0:w]
+    label_map = label_grid(vps.vp_image, refined[None],
+                           np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
+    label_map = label_map.reshape(h, w)
+    conf = resize_channels(conf_small, (w, h), cv2.INTER_LINEAR)
+    conf = conf / np.maximum(conf.sum(-1, keepdims=True), 1e-6)
+    surface_labels = (conf.argmax(-1) + 1).astype(np.uint8)
+    timings["refine"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t_all
+    return RoomLayout(
+        True, "", faces=faces, corners=_key_points(faces, w, h), candidates=top,
+        label_map=label_map, confidences=conf.astype(np.float32), surface_labels=surface_labels,
+        vp=vps.directions, vp_image=vps.vp_image, focal=vps.focal,
+        free_floor=_free_floor(label_map, surface_labels), segments=lines.segments,
+        membership=vps.membership, image_scale=scale, timings=timings,
+    )

@@ -1,0 +1,258 @@
+"""Training the layout model: surface-label trees, then the candidate scorer.
+
+1. Every training image is run through lines, vanishing points and the
+   Felzenszwalb segmentations; each region gets its features and the majority
+   ground-truth surface label (Hedau's ``labels``: floor, walls, ceiling, object).
+2. Boosted trees (:class:`~sklearn.ensemble.GradientBoostingClassifier`) are fit
+   to the regions and exported to arrays (:class:`~workbench.layout.trees.BoostedTrees`).
+3. For the scorer the training images need surface confidences that were not
+   fit on themselves: they come from ``inner_folds``-fold cross-fitting.
+4. Candidates are generated per image, their features computed, their Hedau loss
+   taken against the ground-truth ``fields`` map, and a structured SVM is fit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from workbench.errors import WorkbenchError
+from workbench.layout.candidates import generate_candidates, label_grid
+from workbench.layout.lines import detect_lines
+from workbench.layout.model_io import LayoutModel
+from workbench.layout.options import LayoutOptions
+from workbench.layout.recover import surface_confidences
+from workbench.layout.scoring import (
+    ScorerFit,
+    candidate_features,
+    grid_channels,
+    grid_points,
+    hedau_loss,
+    train_scorer,
+)
+from workbench.layout.surface import (
+    prepare_surface_context,
+    region_features,
+    region_labels,
+)
+from workbench.layout.trees import BoostedTrees
+from workbench.layout.vanishing import estimate_vanishing_points
+
+__all__ = ["TrainOptions", "PreparedImage", "prepare_image", "fit_surface", "fit_model",
+           "train_layout_model"]
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """Options of :func:`train_layout_model`.
+
+    Attributes
+    ----------
+    n_estimators, max_depth, learning_rate, subsample : GradientBoostingClassifier
+        Boosting rounds (default 60), tree depth (3), shrinkage (0.15) and row
+        subsampling (0.6).
+    max_regions : int
+        Regions sampled for fitting the trees (default 20000).
+    inner_folds : int
+        Cross-fitting folds for the scorer's surface confidences (default 2).
+    candidates_per_image : int
+        Candidates kept per image for the scorer: the 30 lowest-loss plus random
+        ones (default 400).
+    svm_c, svm_epochs : float, int
+        Structured SVM loss weight (default 10.0) and epochs (default 300).
+    rng : int
+        Seed.
+    """
+
+    n_estimators: int = 60
+    max_depth: int = 3
+    learning_rate: float = 0.15
+    subsample: float = 0.6
+    max_regions: int = 20000
+    inner_folds: int = 2
+    candidates_per_image: int = 400
+    svm_c: float = 10.0
+    svm_epochs: int = 300
+    rng: int = 0
+
+
+@dataclass
+class PreparedImage:
+    """Model-independent per-image data for training.
+
+    Attributes
+    ----------
+    name : str
+    region_x : list of (R_s, F) ndarrays
+        Region features per segmentation.
+    region_y : list of (R_s,) ndarrays
+        Majority labels (FACE_CODES, 0 unlabelled) per segmentation.
+    region_w : list of (R_s,) ndarrays
+        Region weights (area x purity).
+    ctx : SurfaceContext
+    cand_labels : (C, P) uint8 ndarray
+        Grid labels of the kept candidates.
+    cand_loss : (C,) ndarray
+        Their Hedau loss.
+    """
+
+    name: str
+    region_x: list
+    region_y: list
+    region_w: list
+    ctx: object
+    cand_labels: np.ndarray
+    cand_loss: np.ndarray
+
+
+def _gt_grid(fields: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    h, w = fields.shape
+    c = np.clip(np.round(xy[:, 0]).astype(int), 0, w - 1)
+    r = np.clip(np.round(xy[:, 1]).astype(int), 0, h - 1)
+    return fields[r, c]
+
+
+def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
+                  options: LayoutOptions, n_keep: int, rng: np.random.Generator,
+                  name: str = "") -> PreparedImage | None:
+    """Compute the model-independent training data of one image (None if no VPs)."""
+    h, w = image.shape[:2]
+    segs = detect_lines(image, options=options.lines)
+    vps = estimate_vanishing_points(segs.segments, (h, w), options=options.vanishing)
+    if not vps.found or abs(vps.vp_image[2, 2]) < 1e-9:
+        return None
+    ctx = prepare_surface_context(image, segs.segments, vps.membership, vps.vp_image,
+                                  options=options.surface)
+    sh, sw = ctx.segmentations[0].shape
+    lab_small = cv2.resize(labels.astype(np.uint8), (sw, sh), interpolation=cv2.INTER_NEAREST)
+    rx, ry, rw = [], [], []
+    for seg in ctx.segmentations:
+        y, purity = region_labels(seg, lab_small)
+        x = region_features(ctx, seg)
+        rx.append(x)
+        ry.append(y)
+        rw.append(x[:, 19] * purity)
+    cands = generate_candidates(vps.vp_image, w, h, options=options.candidates)
+    xy = grid_points(w, h, options.scoring)
+    gt = _gt_grid(fields, xy)
+    losses, labs = [], []
+    for i in range(0, len(cands), options.scoring.chunk):
+        lab = label_grid(vps.vp_image, cands.params[i:i + options.scoring.chunk], xy)
+        losses.append(hedau_loss(lab, gt, xy))
+        labs.append(lab)
+    loss = np.concatenate(losses)
+    lab = np.concatenate(labs)
+    best = np.argsort(loss)[:30]
+    rest = np.setdiff1d(np.arange(len(loss)), best)
+    pick = rng.choice(rest, size=min(len(rest), max(0, n_keep - len(best))), replace=False)
+    keep = np.concatenate([best, pick])
+    return PreparedImage(name, rx, ry, rw, ctx, lab[keep], loss[keep])
+
+
+def fit_surface(prepared: Sequence[PreparedImage], options: TrainOptions) -> BoostedTrees:
+    """Fit the region classifier on prepared images and export it."""
+    from sklearn.ensemble import GradientBoostingClassifier
+
+    x = np.concatenate([a for p in prepared for a in p.region_x])
+    y = np.concatenate([a for p in prepared for a in p.region_y])
+    wt = np.concatenate([a for p in prepared for a in p.region_w])
+    ok = (y >= 1) & (y <= 6) & (wt > 0)
+    x, y, wt = x[ok], y[ok], wt[ok]
+    if len(np.unique(y)) < 3:
+        raise WorkbenchError("training data has fewer than 3 surface classes; give images "
+                             "with floor, wall and ceiling labels")
+    rng = np.random.default_rng(options.rng)
+    if len(y) > options.max_regions:
+        idx = rng.choice(len(y), options.max_regions, replace=False, p=wt / wt.sum())
+        x, y, wt = x[idx], y[idx], np.ones(len(idx))
+    clf = GradientBoostingClassifier(
+        n_estimators=options.n_estimators, max_depth=options.max_depth,
+        learning_rate=options.learning_rate, subsample=options.subsample,
+        random_state=options.rng)
+    clf.fit(x, y, sample_weight=wt / wt.mean())
+    return BoostedTrees.from_sklearn(clf)
+
+
+def _dummy_scorer() -> ScorerFit:
+    from workbench.layout.scoring import n_features
+
+    d = n_features()
+    return ScorerFit(np.zeros(d), np.zeros(d), np.ones(d), [])
+
+
+def fit_model(prepared: Sequence[PreparedImage], *, options: LayoutOptions,
+              train: TrainOptions, meta: dict | None = None,
+              log: Callable[[str], None] | None = None) -> LayoutModel:
+    """Fit surface trees and scorer on prepared images."""
+    log = log or (lambda s: None)
+    prepared = list(prepared)
+    if len(prepared) < 2 * max(train.inner_folds, 1):
+        raise WorkbenchError(f"need at least {2 * train.inner_folds} usable training images, "
+                             f"got {len(prepared)}")
+    t = time.perf_counter()
+    surface = fit_surface(prepared, train)
+    log(f"surface trees: {time.perf_counter() - t:.1f} s")
+    # cross-fitted confidences for the scorer's training features
+    folds = np.arange(len(prepared)) % max(train.inner_folds, 1)
+    feats, losses = [], []
+    inner = {}
+    for k in range(max(train.inner_folds, 1)):
+        if train.inner_folds <= 1:
+            inner[k] = surface
+        else:
+            inner[k] = fit_surface([p for p, f in zip(prepared, folds) if f != k], train)
+    log(f"inner surface folds: {time.perf_counter() - t:.1f} s")
+    for p, k in zip(prepared, folds):
+        model_k = LayoutModel(inner[k], _dummy_scorer(), options)
+        conf = surface_confidences(p.ctx, model_k)
+        ch = grid_channels(conf, p.ctx.line_maps, options.scoring)
+        feats.append(candidate_features(p.cand_labels, ch,
+                                        (options.scoring.grid_h, options.scoring.grid_w)))
+        losses.append(p.cand_loss)
+    t = time.perf_counter()
+    scorer = train_scorer(feats, losses, c=train.svm_c, epochs=train.svm_epochs, rng=train.rng)
+    log(f"scorer: {time.perf_counter() - t:.1f} s, train loss {scorer.history[0]:.3f} -> "
+        f"{min(scorer.history):.3f}")
+    md = dict(meta or {})
+    md["train_options"] = dataclasses.asdict(train)
+    md["n_train_images"] = len(prepared)
+    md["scorer_train_loss"] = float(min(scorer.history))
+    return LayoutModel(surface, scorer, options, md)
+
+
+def train_layout_model(samples: Sequence, *, options: LayoutOptions | None = None,
+                       train: TrainOptions | None = None, meta: dict | None = None,
+                       log: Callable[[str], None] | None = None) -> LayoutModel:
+    """Train a layout model.
+
+    Parameters
+    ----------
+    samples : sequence of (name, image, fields, labels)
+        ``image`` (H, W, 3) uint8 RGB; ``fields`` (H, W) empty-room face codes
+        (FACE_CODES 1..5); ``labels`` (H, W) visible surface codes (1..6, 0 none).
+    options : LayoutOptions, optional
+    train : TrainOptions, optional
+    meta : dict, optional
+        Provenance written into the model file.
+    log : callable, optional
+        Progress messages.
+
+    Returns
+    -------
+    LayoutModel
+    """
+    options = options or LayoutOptions()
+    train = train or TrainOptions()
+    rng = np.random.default_rng(train.rng)
+    prepared = []
+    for name, image, fields, labels in samples:
+        p = prepare_image(image, fields, labels, options=options,
+                          n_keep=train.candidates_per_image, rng=rng, name=name)
+        if p is not None:
+            prepared.append(p)
+    return fit_model(prepared, options=options, train=train, meta=meta, log=log)
