@@ -34,7 +34,7 @@ from labelling.automation import (
     propagate,
 )
 from labelling.session import DEFAULT_CLASSES, DEFAULT_TAGS, LabelSession
-from labelling.widget import KEYS, LabelCanvas
+from labelling.widget import LabelCanvas
 from workbench.annotation import BOX_FACES, FACES, Box
 from workbench.errors import WorkbenchError
 from workbench.tracking import DETECTOR_NAMES
@@ -117,8 +117,6 @@ class Labeler:
                                   description="export to", layout=W.Layout(width="420px"))
         self.export_btn = W.Button(description="Export training data", button_style="success")
         self.status = W.HTML()
-        keys = " · ".join(f"<b>{html.escape(k)}</b> {html.escape(v)}" for k, v in KEYS.items())
-        self.help = W.HTML(f"<small>{keys}</small>")
 
         self.prev_btn.on_click(lambda _b: self._step(-1))
         self.next_btn.on_click(lambda _b: self._step(+1))
@@ -145,7 +143,6 @@ class Labeler:
                     self.propagate_btn, self.accept_btn]),
             W.HBox([self.export_path, self.export_btn]),
             self.status,
-            self.help,
         ])
         self._updating = False
         self._show_frame(s.frame)

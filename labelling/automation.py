@@ -113,7 +113,9 @@ def prefill_layout(session: LabelSession, frame: int, *, recover=None) -> Layout
     if recover is None:
         try:
             from workbench.layout import recover
-        except ImportError as e:
+            if not callable(recover):  # the package may expose the module only
+                recover = recover.recover
+        except (ImportError, AttributeError) as e:
             raise WorkbenchError("room layout recovery (workbench.layout.recover) is not "
                                  "available in this installation; draw the faces with the "
                                  "polygon tool or start from a default box layout") from e

@@ -464,10 +464,15 @@ class LabelSession:
             return None
         for i, _, after in frames:
             self._frames[i] = copy.deepcopy(after)
+        try:
+            self.save()
+        except WorkbenchError:
+            for i, before, _ in frames:  # not saved: not done
+                self._frames[i] = before
+            raise
         change = Change(what, frames)
         self._undo.append(change)
         self._redo.clear()
-        self.save()
         self._notify(change)
         return change
 

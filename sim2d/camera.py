@@ -63,6 +63,15 @@ class SimCamera:
     ----------
     plan : FloorPlan
     options : CameraOptions, optional
+    rng : int or numpy.random.Generator or None
+        Seeds the textures (once) and the per-frame camera effects.
+    realism : {"fast", "full"}
+        ``fast`` (default) skips exposure, blur, noise and JPEG effects.
+
+    Attributes
+    ----------
+    last : workbench.scene.render.Rendering or None
+        The latest frame with its exact ground truth (boxes of doors, plates, signs).
 
     Raises
     ------
@@ -70,17 +79,21 @@ class SimCamera:
         If the renderer (:mod:`workbench.scene.render`) is not available.
     """
 
-    def __init__(self, plan: FloorPlan, *, options: CameraOptions | None = None) -> None:
+    def __init__(self, plan: FloorPlan, *, options: CameraOptions | None = None,
+                 rng: int | np.random.Generator | None = 0, realism: str = "fast") -> None:
         self.plan = plan
         self.options = options or CameraOptions()
         try:
-            from workbench.scene import render  # noqa: F401
             from workbench.scene.camera import Camera
+            from workbench.scene.render import Renderer
         except ImportError as e:  # pragma: no cover - depends on the renderer's presence
             raise WorkbenchError(f"the scene renderer is not available ({e}); the camera "
                                  "needs workbench.scene.render") from e
+        self.rng = np.random.default_rng(rng)
         self._camera_cls = Camera
+        self.renderer = Renderer(plan, rng=int(self.rng.integers(2**63)), realism=realism)
         self.camera = self.camera_at((0.0, 0.0, 0.0))
+        self.last = None
 
     def camera_at(self, pose: tuple[float, float, float]) -> object:
         """The :class:`~workbench.scene.camera.Camera` at base pose ``(x, y, yaw)``."""
@@ -92,10 +105,7 @@ class SimCamera:
 
     def capture(self, pose: tuple[float, float, float]) -> np.ndarray:
         """The ``(H, W, 3)`` uint8 RGB image seen from base pose ``(x, y, yaw)``."""
-        import workbench.scene as scene
-
         cam = self.camera_at(pose)
         self.camera = cam
-        out = scene.render(self.plan, cam)
-        image = getattr(out, "image", out)
-        return np.asarray(image)
+        self.last = self.renderer.render(cam, rng=int(self.rng.integers(2**63)), layout=False)
+        return self.last.image

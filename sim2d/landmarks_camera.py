@@ -34,7 +34,8 @@ from sim2d.camera import bearing_of_column
 from sim2d.scan import LaserScan
 from workbench.errors import WorkbenchError
 
-__all__ = ["LandmarkCameraOptions", "LandmarkCamera", "appearance_descriptor", "read_text"]
+__all__ = ["LandmarkCameraOptions", "LandmarkCamera", "OracleDetector", "appearance_descriptor",
+           "read_text"]
 
 #: Detector class names -> landmark kinds.
 KIND_OF_LABEL = {"door": "door", "plate": "plate", "text": "plate", "textplate": "plate",
@@ -235,5 +236,31 @@ def _load_default_detector() -> tuple[Any | None, str]:
     try:
         return load_detector(), ""
     except (WorkbenchError, FileNotFoundError, OSError) as e:
-        return None, (f"camera landmarks off: no ACF detector model ({e}); train one with "
-                      "`workbench acf train` or pass detector=...")
+        return None, f"camera landmarks off: no ACF detector model ({e})"
+
+
+class OracleDetector:
+    """A perfect "detector": the renderer's ground-truth boxes of the latest frame.
+
+    For ablations (how well does the SLAM close loops when perception is perfect?)
+    and for demos before a detector model is trained. It is *not* a vision result:
+    anything measured with it says nothing about the ACF detector.
+
+    Parameters
+    ----------
+    camera : SimCamera
+        The camera whose :attr:`~sim2d.camera.SimCamera.last` frame is "detected".
+    min_visible_fraction : float
+        Boxes less visible than this (occluded or truncated) are skipped.
+    """
+
+    def __init__(self, camera: Any, *, min_visible_fraction: float = 0.6) -> None:
+        self.camera = camera
+        self.min_visible_fraction = float(min_visible_fraction)
+
+    def detect(self, image: np.ndarray) -> list[Any]:
+        last = getattr(self.camera, "last", None)
+        if last is None:
+            return []
+        return [b for b in last.boxes
+                if b.visible_fraction >= self.min_visible_fraction and not b.ignore]

@@ -49,7 +49,7 @@ class LidarOptions:
     noise_sigma_m: float = 0.01
     angle_min_rad: float = 0.0
     mount_xy_m: tuple[float, float] = (0.0, 0.0)
-    chunk: int = 128
+    chunk: int = 512
 
     def __post_init__(self) -> None:
         if self.n_beams < 1:
@@ -63,7 +63,7 @@ class LidarOptions:
 
 
 def cast_rays(origin: np.ndarray, angles: np.ndarray, edges: np.ndarray, *,
-              max_range: float = np.inf, chunk: int = 128) -> np.ndarray:
+              max_range: float = np.inf, chunk: int = 512) -> np.ndarray:
     """Distance along each ray to the first edge it hits.
 
     Parameters
@@ -105,18 +105,18 @@ def cast_rays(origin: np.ndarray, angles: np.ndarray, edges: np.ndarray, *,
         return out
     a = edges[:, :2] - origin            # (M, 2) edge start relative to the origin
     e = edges[:, 2:] - edges[:, :2]      # (M, 2) edge direction
+    a_x_e = a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]   # a x e, (M,)
     for i in range(0, len(angles), chunk):
         ang = angles[i:i + chunk]
-        u = np.stack([np.cos(ang), np.sin(ang)], axis=1)           # (n, 2)
-        denom = u[:, :1] * e[None, :, 1] - u[:, 1:] * e[None, :, 0]  # u x e, (n, M)
-        a_x_e = a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]                 # a x e, (M,)
-        a_x_u = a[None, :, 0] * u[:, 1:] - a[None, :, 1] * u[:, :1]   # a x u, (n, M)
+        c, s_ = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        denom = c * e[:, 1] - s_ * e[:, 0]          # u x e, (n, M)
+        a_x_u = a[:, 0] * s_ - a[:, 1] * c          # a x u, (n, M)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            t = a_x_e[None, :] / denom
-            s = a_x_u / denom
-        ok = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
-        t = np.where(ok, t, np.inf)
-        out[i:i + chunk] = t.min(axis=1)
+            inv = 1.0 / denom
+            t = a_x_e * inv
+            s = a_x_u * inv
+        ok = (t >= 0) & (s >= 0) & (s <= 1) & (np.abs(denom) > 1e-12)
+        out[i:i + chunk] = np.where(ok, t, np.inf).min(axis=1)
     if np.isfinite(max_range):
         out[out > max_range] = np.inf
     return out

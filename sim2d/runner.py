@@ -344,7 +344,8 @@ class _Navigate:
         o = run.options
         nav_opts = navigation.NavigatorOptions(goal_tolerance_m=o.goal_tolerance_m,
                                                landmark_standoff_m=o.landmark_standoff_m)
-        self.explorer = navigation.Navigator(nav_opts)
+        self.explorer = navigation.Navigator(
+            replace(nav_opts, plan=navigation.PlanOptions(goal_tolerance_m=0.4)))
         self.driver = navigation.Navigator(
             replace(nav_opts, plan=navigation.PlanOptions(allow_unknown=True)))
         self.done = False
@@ -358,6 +359,7 @@ class _Navigate:
         self.outcome: GoalOutcome | None = None
         self.last_frontier_t = -1e9
         self.frontier_targets: list[np.ndarray] = []
+        self.frontier_cells = np.zeros((0, 2))
         self.retry_goal_t = -1e9
 
     def _goal_target(self) -> np.ndarray | None:
@@ -371,9 +373,21 @@ class _Navigate:
     def _frontiers(self, t: float) -> list[np.ndarray]:
         if t - self.last_frontier_t >= self.run.options.replan_s:
             self.last_frontier_t = t
-            fr = self.nav.frontier_clusters(self.run.slam.grid, min_size_cells=8)
+            # cells neither confidently free nor occupied count as unknown: otherwise
+            # a band of weak evidence at the end of the beams hides the frontier
+            grid = self.run.slam.grid.copy()
+            grid.log_odds[~(grid.free() | grid.occupied())] = 0.0
+            fr = self.nav.frontier_clusters(grid, min_size_cells=8)
             self.frontier_targets = [np.asarray(f.target_xy, dtype=float) for f in fr]
+            self.frontier_cells = (np.vstack([grid.cell_to_world(f.cells) for f in fr])
+                                   if fr else np.zeros((0, 2)))
         return self.frontier_targets
+
+    def _still_frontier(self, xy: np.ndarray, t: float) -> bool:
+        """True if a frontier cell lies within 0.5 m of ``xy`` (the target is still useful)."""
+        self._frontiers(t)
+        cells = self.frontier_cells
+        return bool(len(cells)) and float(np.min(np.hypot(*(cells - xy).T))) < 0.5
 
     def _pick_frontier(self, pose: np.ndarray, t: float,
                        towards: np.ndarray | None = None) -> np.ndarray | None:
@@ -399,11 +413,13 @@ class _Navigate:
                       towards: np.ndarray | None) -> tuple[float, float] | None:
         """One exploration tick; None when no frontier is left."""
         nav = self.explorer
-        frontier_ok = self.target is not None and any(
-            np.hypot(*(self.target - c)) < 0.6 for c in self._frontiers(t))
+        frontier_ok = self.target is not None and self._still_frontier(self.target, t)
         if (self.target is None or nav.status not in ("active", "recovering")
                 or not frontier_ok or np.hypot(*(self.target - pose[:2])) < 0.5):
-            if self.target is not None and nav.status in ("unreachable", "failed"):
+            if self.target is not None and (nav.status in ("unreachable", "failed")
+                                            or np.hypot(*(self.target - pose[:2])) < 0.5):
+                # given up, or visited: a frontier that stays one after a visit lies
+                # where the LIDAR cannot see (behind furniture, below range_min)
                 self.blacklist.append(self.target.copy())
             self.target = self._pick_frontier(pose, t, towards)
             if self.target is None:
@@ -470,8 +486,12 @@ class _Navigate:
         self.run.base.stop()
 
 
-def _scan_world_points(pose: np.ndarray, scan: LaserScan) -> np.ndarray:
+def _scan_world_points(pose: np.ndarray, scan: LaserScan, *,
+                       max_range_m: float = 1.2) -> np.ndarray:
+    """Scan returns within ``max_range_m`` in the map frame (the local planner's obstacles;
+    farther points cannot be reached within its horizon)."""
     pts = scan.points()
+    pts = pts[np.hypot(pts[:, 0], pts[:, 1]) <= max_range_m]
     c, s = np.cos(pose[2]), np.sin(pose[2])
     return pts @ np.array([[c, s], [-s, c]]) + pose[:2]
 
@@ -511,6 +531,10 @@ class _Loop:
 
             self.camera = SimCamera(plan, options=options.camera)
             cam = self.camera.camera
+            if detector == "oracle":
+                from sim2d.landmarks_camera import OracleDetector
+
+                detector = OracleDetector(self.camera)
             self.landmark_camera = LandmarkCamera(cam.fx, cam.cx, detector=detector)
             if not self.landmark_camera.enabled:
                 self.messages.append(self.landmark_camera.message)
@@ -562,10 +586,11 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
     goal : str or (x, y), optional
         For ``goto``: ``"x,y"`` in map metres or a plate text (see :func:`parse_goal`).
     options : RunOptions, optional
-    detector : object, optional
+    detector : object or "oracle", optional
         A detector with ``detect(image) -> boxes`` for the camera landmarks (default:
         :func:`workbench.acf.load_detector`; if none is found, landmarks are off with
-        a message in :attr:`SimResult.messages`).
+        a message in :attr:`SimResult.messages`). ``"oracle"`` uses the renderer's
+        ground-truth boxes (:class:`~sim2d.landmarks_camera.OracleDetector`).
     on_scan : callable, optional
         Called as ``on_scan(loop_state, t, true_pose, estimate, scan)`` after each scan
         (e.g. to update a 3D overlay).

@@ -106,6 +106,13 @@ class TrackerOptions:
     max_scale_change : float
         Largest frame-to-frame scale change accepted (a factor); larger jumps
         mark the track lost. Default 1.5.
+    normalize : bool
+        Give every grey frame zero mean and unit variance before tracking
+        (stretched back to 0..255), so exposure and gain changes between frames
+        do not break Lucas-Kanade's brightness constancy. Default True.
+    presmooth_sigma_px : float
+        Gaussian blur applied to every grey frame against sensor noise, pixels
+        (0 = none). Default 1.
     """
 
     max_points: int = 200
@@ -121,6 +128,8 @@ class TrackerOptions:
     min_points: int = 5
     reseed_fraction: float = 0.5
     max_scale_change: float = 1.5
+    normalize: bool = True
+    presmooth_sigma_px: float = 1.0
 
     def __post_init__(self) -> None:
         if self.max_points < 1:
@@ -135,6 +144,9 @@ class TrackerOptions:
             )
         if self.fb_max_error_px <= 0:
             raise WorkbenchError(f"fb_max_error_px must be > 0, got {self.fb_max_error_px}")
+        if self.presmooth_sigma_px < 0:
+            raise WorkbenchError(
+                f"presmooth_sigma_px must be >= 0, got {self.presmooth_sigma_px}")
         if self.max_scale_change <= 1.0:
             raise WorkbenchError(
                 f"max_scale_change must be > 1, got {self.max_scale_change}"
@@ -177,6 +189,20 @@ def _gray(frame: np.ndarray, *, name: str = "frame") -> np.ndarray:
     if a.dtype != np.uint8:
         raise WorkbenchError(f"{name} must be uint8, got {a.dtype}")
     return np.ascontiguousarray(a)
+
+
+def _prepare(gray: np.ndarray, options: TrackerOptions) -> np.ndarray:
+    """Photometric normalisation and pre-smoothing of a grey frame (uint8 out)."""
+    g = gray
+    if options.presmooth_sigma_px > 0:
+        g = cv2.GaussianBlur(g, (0, 0), options.presmooth_sigma_px)
+    if options.normalize:
+        f = g.astype(np.float32)
+        sd = float(f.std())
+        if sd > 1e-6:
+            f = (f - float(f.mean())) * (48.0 / sd) + 128.0
+        g = np.clip(f + 0.5, 0, 255).astype(np.uint8)
+    return g
 
 
 def _check_detector(detector: str) -> str:
@@ -331,7 +357,7 @@ class PointTracker:
         if not isinstance(box, Box):
             raise WorkbenchError(
                 f"box must be a workbench.annotation.Box, got {type(box).__name__}")
-        g = _gray(frame)
+        g = _prepare(_gray(frame), self.options)
         self._prev = g
         self._box = box
         self.lost = self._seed(g, box) < self.options.min_points
@@ -345,7 +371,7 @@ class PointTracker:
         """
         if self._prev is None or self._box is None:
             raise WorkbenchError("call PointTracker.initialize(frame, box) before step(frame)")
-        g = _gray(frame)
+        g = _prepare(_gray(frame), self.options)
         if g.shape != self._prev.shape:
             raise WorkbenchError(
                 f"frame size changed from {self._prev.shape[::-1]} to {g.shape[::-1]}; "

@@ -33,6 +33,7 @@ __all__ = [
     "overlay_face_map",
     "plot_face_map",
     "draw_vanishing_lines",
+    "draw_vanishing_directions",
     "plot_precision_recall",
     "plot_miss_rate",
     "contact_sheet",
@@ -273,6 +274,68 @@ def draw_vanishing_lines(image: np.ndarray, segments: np.ndarray, membership: np
     return out
 
 
+def draw_vanishing_directions(image: np.ndarray, vp: np.ndarray, focal: float,
+                              pp: tuple[float, float] | None = None, *,
+                              thickness: int = 2) -> np.ndarray:
+    """Draw where three vanishing directions point, and the horizon.
+
+    From the principal point a ray goes towards each vanishing point (to the image
+    border when the point lies outside), in :data:`VP_COLOURS` (vertical first);
+    the horizon ``K^-T d_vertical`` is drawn dashed in white.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 ndarray, RGB
+    vp : (3, 3) ndarray
+        Rows are directions in the camera frame (x right, y down, z forward),
+        vertical first (``LayoutAnnotation.vp``).
+    focal : float
+        Focal length in pixels.
+    pp : (x, y), optional
+        Principal point in pixels; default the image centre.
+    """
+    out = _image(image)
+    h, w = out.shape[:2]
+    if focal is None or focal <= 0:
+        raise WorkbenchError(f"`focal` must be > 0 pixels, got {focal}")
+    cx, cy = (w / 2.0, h / 2.0) if pp is None else (float(pp[0]), float(pp[1]))
+    D = np.asarray(vp, float).reshape(-1, 3)
+    reach = 2.0 * np.hypot(w, h)
+    for k, d in enumerate(D):
+        # image direction of the ray from the principal point towards the VP
+        if abs(d[2]) > 1e-9:
+            vx, vy = cx + focal * d[0] / d[2], cy + focal * d[1] / d[2]
+            u = np.array([vx - cx, vy - cy]) * np.sign(d[2])
+        else:
+            u = d[:2].copy()
+        n = np.hypot(*u)
+        if n < 1e-9:
+            cv2.circle(out, (int(cx), int(cy)), 4 * thickness, VP_COLOURS[k % 3], -1)
+            continue
+        end = np.array([cx, cy]) + u / n * min(reach, n if abs(d[2]) > 1e-9 and d[2] > 0
+                                              else reach)
+        cv2.arrowedLine(out, (int(round(cx)), int(round(cy))),
+                        (int(np.clip(end[0], -4 * w, 5 * w)), int(np.clip(end[1], -4 * h, 5 * h))),
+                        VP_COLOURS[k % 3], thickness, cv2.LINE_AA, tipLength=0.02)
+    a, b, c = np.array([[1 / focal, 0, 0], [0, 1 / focal, 0],
+                        [-cx / focal, -cy / focal, 1.0]]) @ D[0]
+    if abs(b) > 1e-12:
+        y0, y1 = -c / b, -(a * w + c) / b
+        if max(abs(y0), abs(y1)) < 10 * h:
+            _dashed_line(out, (0, int(round(y0))), (w - 1, int(round(y1))), (255, 255, 255),
+                         thickness)
+    return out
+
+
+def _dashed_line(out, a, b, colour, thickness, dash=10) -> None:
+    length = int(np.hypot(b[0] - a[0], b[1] - a[1]))
+    for s in range(0, max(length, 1), 2 * dash):
+        t0, t1 = s / max(length, 1), min(s + dash, length) / max(length, 1)
+        q0 = (int(a[0] + (b[0] - a[0]) * t0), int(a[1] + (b[1] - a[1]) * t0))
+        q1 = (int(a[0] + (b[0] - a[0]) * t1), int(a[1] + (b[1] - a[1]) * t1))
+        cv2.line(out, q0, q1, colour, thickness, cv2.LINE_AA)
+
+
 def _evals(evals) -> list:
     return list(evals.values()) if isinstance(evals, Mapping) else (
         list(evals) if isinstance(evals, (list, tuple)) else [evals])
@@ -410,6 +473,10 @@ def contact_sheet(dataset, *, indices: Sequence[int] | None = None, max_images: 
         if draw_truth:
             if a.layout is not None and a.layout.polygons:
                 im = draw_layout(im, a.layout)
+            elif a.layout is not None and a.layout.vp is not None and a.layout.focal:
+                pp = a.extra.get("pp")
+                im = draw_vanishing_directions(im, a.layout.vp, a.layout.focal,
+                                               None if pp is None else tuple(pp))
             if a.boxes:
                 im = draw_boxes(im, a.boxes, labels=len(a.boxes) <= 12)
         h, w = im.shape[:2]

@@ -37,6 +37,7 @@ from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHan
 from sim2d.base import BURGER, Base, Odometry
 from sim2d.hardware import safety
 from sim2d.hardware.control_tables import (
+    OPENCR_HEARTBEAT_TIMEOUT_S,
     OPENCR_ID,
     OPENCR_MODEL_INFO_BURGER,
     OPENCR_MODEL_NUMBER,
@@ -273,6 +274,14 @@ class Backend(ABC):
     def keepalive(self, now_s: float) -> None:  # noqa: B027 - optional hook
         """Called every control cycle (heartbeats)."""
 
+    @property
+    def device_timeout_s(self) -> float:
+        """Host silence after which the device-side watchdog has stopped the wheels."""
+        return math.inf
+
+    def rearm(self) -> None:  # noqa: B027 - optional hook
+        """Re-enable the device after its watchdog fired (the host was silent too long)."""
+
     @abstractmethod
     def torque_enabled(self) -> bool:
         """Read back whether the wheels' torque is on."""
@@ -333,6 +342,14 @@ class OpenCRBackend(Backend):
             self._beat = (self._beat + 1) % 256
             self._write_item("heartbeat", self._beat)
             self._last_beat_s = now_s
+
+    @property
+    def device_timeout_s(self) -> float:
+        return OPENCR_HEARTBEAT_TIMEOUT_S
+
+    def rearm(self) -> None:
+        # the firmware zeroed its command; a fresh heartbeat reconnects it
+        self.keepalive(time.monotonic(), force=True)
 
     def read(self) -> WheelState:
         t = OPENCR_TURTLEBOT3
@@ -400,6 +417,18 @@ class DirectMotorsBackend(Backend):
         self._write_each("bus_watchdog", 0)  # clears a tripped watchdog
         self._write_each("goal_velocity", 0)
         self._write_each("torque_enable", 1)
+        if self.options.motor_watchdog_ms:
+            self._write_each("bus_watchdog", max(1, self.options.motor_watchdog_ms // 20))
+
+    @property
+    def device_timeout_s(self) -> float:
+        ms = self.options.motor_watchdog_ms
+        return ms / 1000.0 if ms else math.inf
+
+    def rearm(self) -> None:
+        # a tripped Bus Watchdog locks Goal Velocity until the watchdog is written again
+        self._write_each("bus_watchdog", 0)
+        self._write_each("goal_velocity", 0)
         if self.options.motor_watchdog_ms:
             self._write_each("bus_watchdog", max(1, self.options.motor_watchdog_ms // 20))
 
@@ -478,19 +507,22 @@ class DynamixelBase(Base):
         self.cycles = 0
         self.watchdog = Watchdog(self.options.watchdog_timeout_s)
         self.watchdog_trips = 0
+        self.device_watchdog_trips = 0
+        self._last_ok = time.monotonic()
         self.bus: Bus | None = None
         self.models: dict[int, int] = {}
         self.connection_note = f"connected to the {backend.name} backend on {port}"
         self._stop_loop = threading.Event()
         self._thread: threading.Thread | None = None
+        safety.register(self)  # before the devices are armed: its first call can be slow
         try:
             self._open()
         except BaseException:
+            safety.unregister(self)
             self._close_port()
             if emulator is not None:
                 emulator.stop()
             raise
-        safety.register(self)
         self._start_loop()
 
     # -- connection -------------------------------------------------------------------------
@@ -507,6 +539,7 @@ class DynamixelBase(Base):
         self._target = (0.0, 0.0)
         self._failures = 0
         self._lost = None
+        self._last_ok = time.monotonic()
 
     def _close_port(self) -> None:
         if self.bus is not None:
@@ -558,7 +591,8 @@ class DynamixelBase(Base):
         last = time.monotonic()
         while not self._stop_loop.wait(period):
             now = time.monotonic()
-            dt, last = now - last, now
+            # a stalled cycle (busy host) must not turn into one big velocity step
+            dt, last = min(now - last, 2.0 * period), now
             if self._lost is not None:
                 continue
             try:
@@ -576,6 +610,12 @@ class DynamixelBase(Base):
                     )
 
     def _cycle(self, now: float, dt: float) -> None:
+        if now - self._last_ok > 0.8 * self.backend.device_timeout_s:
+            # the host was silent long enough for the device-side watchdog to stop the
+            # wheels: re-arm it and ramp up again from standstill
+            self.backend.rearm()
+            self._sent = (0.0, 0.0)
+            self.device_watchdog_trips += 1
         self.backend.keepalive(now)
         target = self._target
         if self._estop:
@@ -588,6 +628,7 @@ class DynamixelBase(Base):
             self.backend.command(*cmd)
             self._sent = cmd
         self._integrate(self.backend.read(), now)
+        self._last_ok = time.monotonic()
         self.cycles += 1
 
     def _integrate(self, state: WheelState, now: float) -> None:
@@ -738,5 +779,6 @@ class DynamixelBase(Base):
             "odometry": odo,
             "command": self._sent,
             "watchdog_trips": self.watchdog_trips,
+            "device_watchdog_trips": self.device_watchdog_trips,
             "since_command_s": self.watchdog.since_kick_s,
         }

@@ -163,6 +163,11 @@ class DWAPlanner:
         if pose.shape != (3,) or vel.shape != (2,) or len(path) == 0:
             raise WorkbenchError("DWAPlanner: need pose (3,), velocity (2,) and a path (N>=1, 2)")
         goal = path[-1]
+        # Only the stretch near the robot matters; densify that part.
+        k_near = int(np.argmin(np.hypot(*(path - pose[:2]).T)))
+        along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path[k_near:], axis=0).T))]
+        k_far = k_near + int(np.searchsorted(along, o.lookahead_m + 1.0)) + 1
+        path = _densify(path[k_near : k_far + 1], o.resolution_m)
         if np.hypot(*(pose[:2] - goal)) <= o.xy_goal_tolerance_m:
             return DWAResult(0.0, 0.0, True, 0, 0.0, pose[None], True)
         dt = 1.0 / o.controller_frequency_hz
@@ -206,7 +211,7 @@ class DWAPlanner:
         end = np.stack([x[:, -1], y[:, -1]], axis=1)
         fwd = end + o.forward_point_distance_m * np.stack([np.cos(th[:, -1]),
                                                            np.sin(th[:, -1])], axis=1)
-        path_tree = cKDTree(_densify(seg, o.resolution_m))
+        path_tree = cKDTree(seg)
         path_dist = path_tree.query(end)[0] / o.resolution_m
         goal_dist = np.hypot(*(fwd - local_goal).T) / o.resolution_m
         if np.hypot(*(goal - pose[:2])) < o.forward_point_distance_m + o.lookahead_m * 0.25:
@@ -226,10 +231,11 @@ class DWAPlanner:
 
 
 def _densify(path: np.ndarray, step: float) -> np.ndarray:
+    """Points every ``step`` metres or closer along a polyline ``(N, 2)`` (vectorised)."""
     if len(path) < 2:
         return path
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
-        out.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
-    return np.vstack(out)
+    seg = np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(int))
+    idx = np.repeat(np.arange(len(seg)), n)
+    frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    return np.vstack([path[:1], path[idx] + frac[:, None] * seg[idx]])

@@ -109,27 +109,6 @@ class OptimizeResult:
     backend: str = "scipy"
 
 
-def _edge_error_and_jacobians(xi, xj, z):
-    """Error (3,) and Jacobians (3, 3) wrt ``xi`` and ``xj`` (Grisetti et al. 2010)."""
-    ci, si = np.cos(xi[2]), np.sin(xi[2])
-    cz, sz = np.cos(z[2]), np.sin(z[2])
-    Ri_T = np.array([[ci, si], [-si, ci]])
-    Rz_T = np.array([[cz, sz], [-sz, cz]])
-    dt = xj[:2] - xi[:2]
-    e = np.empty(3)
-    e[:2] = Rz_T @ (Ri_T @ dt - z[:2])
-    e[2] = wrap_angle(xj[2] - xi[2] - z[2])
-    dRi_T = np.array([[-si, ci], [-ci, -si]])
-    A = np.zeros((3, 3))
-    A[:2, :2] = -Rz_T @ Ri_T
-    A[:2, 2] = Rz_T @ dRi_T @ dt
-    A[2, 2] = -1.0
-    B = np.zeros((3, 3))
-    B[:2, :2] = Rz_T @ Ri_T
-    B[2, 2] = 1.0
-    return e, A, B
-
-
 @dataclass
 class PoseGraph:
     """A graph of SE(2) poses and relative-pose edges.
@@ -183,54 +162,84 @@ class PoseGraph:
         """Current relative pose of ``j`` in the frame of ``i``."""
         return compose(inverse(self.nodes[i]), self.nodes[j])
 
-    def _cost(self, X, options):
-        total = 0.0
-        for ed in self.edges:
-            e, _, _ = _edge_error_and_jacobians(X[ed.i], X[ed.j], ed.z)
-            total += _rho(float(e @ ed.information @ e), options)[0]
-        return 0.5 * total
+    def _arrays(self):
+        E = len(self.edges)
+        I = np.fromiter((e.i for e in self.edges), dtype=np.int64, count=E)
+        J = np.fromiter((e.j for e in self.edges), dtype=np.int64, count=E)
+        Z = np.array([e.z for e in self.edges]).reshape(E, 3)
+        Om = np.array([e.information for e in self.edges]).reshape(E, 3, 3)
+        return I, J, Z, Om
+
+    @staticmethod
+    def _linearize(X, I, J, Z):
+        """Errors (E, 3) and Jacobians A, B (E, 3, 3) of all edges (Grisetti et al. 2010)."""
+        xi, xj = X[I], X[J]
+        ci, si = np.cos(xi[:, 2]), np.sin(xi[:, 2])
+        cz, sz = np.cos(Z[:, 2]), np.sin(Z[:, 2])
+        dt = xj[:, :2] - xi[:, :2]
+        # Ri^T dt and dRi^T/dtheta dt
+        q = np.stack([ci * dt[:, 0] + si * dt[:, 1], -si * dt[:, 0] + ci * dt[:, 1]], 1)
+        dq = np.stack([-si * dt[:, 0] + ci * dt[:, 1], -ci * dt[:, 0] - si * dt[:, 1]], 1)
+        RzT = np.stack([np.stack([cz, sz], 1), np.stack([-sz, cz], 1)], 1)  # (E, 2, 2)
+        RiT = np.stack([np.stack([ci, si], 1), np.stack([-si, ci], 1)], 1)
+        e = np.empty((len(I), 3))
+        e[:, :2] = np.einsum("eij,ej->ei", RzT, q - Z[:, :2])
+        e[:, 2] = wrap_angle(xj[:, 2] - xi[:, 2] - Z[:, 2])
+        M = np.einsum("eij,ejk->eik", RzT, RiT)
+        A = np.zeros((len(I), 3, 3))
+        B = np.zeros((len(I), 3, 3))
+        A[:, :2, :2] = -M
+        A[:, :2, 2] = np.einsum("eij,ej->ei", RzT, dq)
+        A[:, 2, 2] = -1.0
+        B[:, :2, :2] = M
+        B[:, 2, 2] = 1.0
+        return e, A, B
+
+    def _cost(self, X, options, arrays=None):
+        if not self.edges:
+            return 0.0
+        I, J, Z, Om = arrays or self._arrays()
+        e, _, _ = self._linearize(X, I, J, Z)
+        s = np.einsum("ei,eij,ej->e", e, Om, e)
+        return 0.5 * float(np.sum(_rho_vec(s, options)[0]))
 
     def optimize(self, options: OptimizeOptions | None = None) -> OptimizeResult:
         """Optimise all poses (the first is held fixed) and store them in the graph."""
         opt = options or OptimizeOptions()
         X = self.poses.copy()
         n = len(X)
-        if n == 0:
+        if n == 0 or not self.edges:
             return OptimizeResult(X, 0.0, 0.0, 0, True)
         if opt.use_gtsam:
             try:
                 return self._optimize_gtsam(opt)
             except ImportError:
                 pass
-        cost0 = cost = self._cost(X, opt)
+        arrays = self._arrays()
+        I, J, Z, Om = arrays
+        cost0 = cost = self._cost(X, opt, arrays)
         lam = opt.initial_lambda
         converged = False
         it = 0
+        k3 = np.arange(3)
         for it in range(1, opt.max_iterations + 1):  # noqa: B007
+            e, A, B = self._linearize(X, I, J, Z)
+            s = np.einsum("ei,eij,ej->e", e, Om, e)
+            w = _rho_vec(s, opt)[1]
+            W = Om * w[:, None, None]
             rows, cols, vals = [], [], []
+            for (ia, Ja), (ib, Jb) in (((I, A), (I, A)), ((I, A), (J, B)),
+                                       ((J, B), (I, A)), ((J, B), (J, B))):
+                blk = np.einsum("eki,ekl,elj->eij", Ja, W, Jb)
+                rows.append((3 * ia[:, None, None] + k3[None, :, None]).repeat(3, 2).ravel())
+                cols.append((3 * ib[:, None, None] + k3[None, None, :]).repeat(3, 1).ravel())
+                vals.append(blk.ravel())
+            H = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                              shape=(3 * n, 3 * n))
             b = np.zeros(3 * n)
-            for ed in self.edges:
-                e, A, B = _edge_error_and_jacobians(X[ed.i], X[ed.j], ed.z)
-                w = _rho(float(e @ ed.information @ e), opt)[1]
-                om = w * ed.information
-                ii, jj = 3 * ed.i, 3 * ed.j
-                for (ra, Ja), (cb, Jb) in (
-                    ((ii, A), (ii, A)), ((ii, A), (jj, B)), ((jj, B), (ii, A)), ((jj, B), (jj, B))
-                ):
-                    blk = Ja.T @ om @ Jb
-                    r_idx, c_idx = np.meshgrid(np.arange(ra, ra + 3), np.arange(cb, cb + 3),
-                                               indexing="ij")
-                    rows.append(r_idx.ravel())
-                    cols.append(c_idx.ravel())
-                    vals.append(blk.ravel())
-                b[ii : ii + 3] += A.T @ om @ e
-                b[jj : jj + 3] += B.T @ om @ e
-            H = sp.csr_matrix(
-                (np.concatenate(vals) if vals else np.zeros(0),
-                 (np.concatenate(rows) if rows else np.zeros(0, int),
-                  np.concatenate(cols) if cols else np.zeros(0, int))),
-                shape=(3 * n, 3 * n),
-            )
+            We = np.einsum("eij,ej->ei", W, e)
+            np.add.at(b, (3 * I[:, None] + k3).ravel(), np.einsum("eki,ek->ei", A, We).ravel())
+            np.add.at(b, (3 * J[:, None] + k3).ravel(), np.einsum("eki,ek->ei", B, We).ravel())
             # Gauge: fix node 0 by a strong prior.
             H = H + sp.diags(np.r_[np.full(3, 1e12), np.zeros(3 * (n - 1))])
             diag = H.diagonal()
@@ -240,7 +249,7 @@ class PoseGraph:
                 dx = -spla.spsolve(Hd.tocsc(), b)
                 Xn = X + dx.reshape(n, 3)
                 Xn[:, 2] = wrap_angle(Xn[:, 2])
-                cn = self._cost(Xn, opt)
+                cn = self._cost(Xn, opt, arrays)
                 if cn <= cost:
                     improved = True
                     lam = max(lam / 10.0, 1e-12)
@@ -281,14 +290,15 @@ class PoseGraph:
         return OptimizeResult(X, c0, graph.error(out), opt.max_iterations, True, "gtsam")
 
 
-def _rho(s: float, opt: OptimizeOptions) -> tuple[float, float]:
-    """Robust kernel value and IRLS weight at squared Mahalanobis distance ``s``."""
+def _rho_vec(s: np.ndarray, opt: OptimizeOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised robust kernel: values and IRLS weights at squared distances ``s``."""
     k = opt.kernel_width
+    s = np.asarray(s, dtype=float)
     if opt.kernel == "huber":
         r = np.sqrt(s)
-        if r <= k:
-            return s, 1.0
-        return 2 * k * r - k * k, k / r
+        inside = r <= k
+        return (np.where(inside, s, 2 * k * r - k * k),
+                np.where(inside, 1.0, k / np.maximum(r, 1e-300)))
     if opt.kernel == "cauchy":
         return k * k * np.log1p(s / (k * k)), 1.0 / (1.0 + s / (k * k))
-    return s, 1.0
+    return s, np.ones_like(s)

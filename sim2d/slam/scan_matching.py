@@ -50,6 +50,10 @@ class LikelihoodField:
     nearest_xy : (rows, cols, 2) float ndarray
         World position (mean return, :meth:`OccupancyGrid.hit_points`) of the
         occupied cell nearest to each cell, metres; used for sub-cell refinement.
+    known : (rows, cols) bool ndarray
+        Observed cells, grown by two cells. Scan points predicted to fall outside
+        are left out of the match: a wall not mapped yet must not pull the scan
+        back onto the part that is (the "drag" at the edge of the map).
     resolution_m : float
     origin_xy : (2,) ndarray
         As the grid's.
@@ -60,6 +64,7 @@ class LikelihoodField:
     distance_m: np.ndarray
     likelihood: np.ndarray
     nearest_xy: np.ndarray
+    known: np.ndarray
     resolution_m: float
     origin_xy: np.ndarray
     sigma_m: float
@@ -73,23 +78,42 @@ class LikelihoodField:
         sigma_m: float = 0.05,
         max_distance_m: float = 0.5,
         occupied_threshold: float = 0.65,
+        center_xy: np.ndarray | None = None,
+        half_width_m: float | None = None,
     ) -> LikelihoodField:
-        """Build the fields from the grid's occupied cells (probability above threshold)."""
+        """Build the fields from the grid's occupied cells (probability above threshold).
+
+        With ``center_xy`` and ``half_width_m`` only that square window of the grid
+        is used (cheaper on a large map; points outside score 0).
+        """
         occ = grid.occupied(occupied_threshold)
+        origin = grid.origin_xy.copy()
+        hit_n, hit_sum = grid._hit_n, grid._hit_sum
+        known = grid.log_odds != 0
+        if center_xy is not None and half_width_m is not None:
+            lo = grid.world_to_cell(np.asarray(center_xy, dtype=float) - half_width_m)
+            hi = grid.world_to_cell(np.asarray(center_xy, dtype=float) + half_width_m) + 1
+            r0, c0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+            r1, c1 = min(int(hi[0]), occ.shape[0]), min(int(hi[1]), occ.shape[1])
+            if r1 > r0 and c1 > c0:
+                occ = occ[r0:r1, c0:c1]
+                known = known[r0:r1, c0:c1]
+                hit_n, hit_sum = hit_n[r0:r1, c0:c1], hit_sum[r0:r1, c0:c1]
+                origin = origin + grid.resolution_m * np.array([c0, r0])
         if occ.any():
             d, (ir, ic) = ndimage.distance_transform_edt(~occ, return_indices=True)
             d = d * grid.resolution_m
-            n = grid._hit_n[ir, ic][..., None]
-            centres = np.stack([grid.origin_xy[0] + (ic + 0.5) * grid.resolution_m,
-                                grid.origin_xy[1] + (ir + 0.5) * grid.resolution_m], axis=-1)
-            nearest = np.where(n > 0, grid._hit_sum[ir, ic] / np.maximum(n, 1.0), centres)
+            n = hit_n[ir, ic][..., None]
+            centres = np.stack([origin[0] + (ic + 0.5) * grid.resolution_m,
+                                origin[1] + (ir + 0.5) * grid.resolution_m], axis=-1)
+            nearest = np.where(n > 0, hit_sum[ir, ic] / np.maximum(n, 1.0), centres)
         else:
             d = np.full(occ.shape, max_distance_m)
             nearest = np.full(occ.shape + (2,), np.inf)
         d = np.minimum(d, max_distance_m)
         lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
-        return cls(d, lik, nearest, grid.resolution_m, grid.origin_xy.copy(), sigma_m,
-                   max_distance_m)
+        known = ndimage.binary_dilation(known, iterations=2)
+        return cls(d, lik, nearest, known, grid.resolution_m, origin, sigma_m, max_distance_m)
 
     def to_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Float cell coordinates ``(row_f, col_f)`` of world points ``(..., 2)``."""
@@ -101,6 +125,12 @@ class LikelihoodField:
         """Max-pooled likelihood: cell ``(r, c)`` = max over ``[r, r+f) x [c, c+f)``."""
         if factor <= 1:
             return self.likelihood
+        cache = self.__dict__.setdefault("_coarse", {})
+        if factor not in cache:
+            cache[factor] = self._coarse_uncached(factor)
+        return cache[factor]
+
+    def _coarse_uncached(self, factor: int) -> np.ndarray:
         pad = np.pad(self.likelihood, ((0, factor - 1), (0, factor - 1)))
         # maximum_filter centres its window; origin shifts it to start at (r, c).
         m = ndimage.maximum_filter(pad, size=factor, origin=-(factor // 2), mode="constant")
@@ -133,6 +163,9 @@ class MatchOptions:
         Distance under which a point counts as an inlier for ``inlier_fraction``.
     min_points : int
         Fewer valid points than this make the match fail (``ok=False``).
+    known_only : bool
+        Match only points whose guessed position falls in observed space
+        (default True; see :attr:`LikelihoodField.known`).
     """
 
     linear_window_m: float = 0.15
@@ -144,6 +177,7 @@ class MatchOptions:
     outlier_distance_m: float = 0.25
     inlier_distance_m: float = 0.1
     min_points: int = 20
+    known_only: bool = True
 
     def __post_init__(self) -> None:
         if self.linear_window_m < 0 or self.angular_window_rad < 0:
@@ -245,44 +279,58 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
         pose = icp_refine(field.nearest_xy, float(field.origin_xy[0]), float(field.origin_xy[1]),
                           res, np.ascontiguousarray(pts), pose.astype(float),
                           opt.refine_iterations, opt.huber_m, opt.outlier_distance_m)
-    # Normal matrix at the final pose for the covariance.
+    # Point-to-line normal matrix at the final pose, with the scan's own surface
+    # normals: a straight wall constrains only motion across it, so a corridor
+    # gives a (near) singular direction and a large variance along it.
     c, s = np.cos(pose[2]), np.sin(pose[2])
     x = pose[0] + c * pts[:, 0] - s * pts[:, 1]
     y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
     fr, fc = field.to_cells(np.stack([x, y], axis=1))
-    r, gr, gc = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
-    gx, gy = gc / res, gr / res
-    w = (r < opt.outlier_distance_m).astype(float)
-    dth = gx * (-s * pts[:, 0] - c * pts[:, 1]) + gy * (c * pts[:, 0] - s * pts[:, 1])
-    J = np.stack([gx, gy, dth], axis=1)
+    r, _, _ = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
+    n_s, has_n = _scan_normals(pts)
+    nx = c * n_s[:, 0] - s * n_s[:, 1]
+    ny = s * n_s[:, 0] + c * n_s[:, 1]
+    w = ((r < opt.outlier_distance_m) & has_n).astype(float)
+    dth = nx * (-s * pts[:, 0] - c * pts[:, 1]) + ny * (c * pts[:, 0] - s * pts[:, 1])
+    J = np.stack([nx, ny, dth], axis=1)
     H = (J * w[:, None]).T @ J
     n_in = max(int(w.sum()), 1)
     sigma2 = max(float(np.sum(w * r**2)) / max(n_in - 3, 1), (0.25 * res) ** 2)
     try:
-        cov = sigma2 * np.linalg.inv(H + 1e-9 * np.eye(3))
+        cov = sigma2 * np.linalg.inv(H + 1e-6 * np.eye(3))
     except np.linalg.LinAlgError:  # pragma: no cover - degenerate geometry
         cov = np.eye(3)
     return pose, cov, r, _scan_constraint(pts)
 
 
-def _scan_constraint(pts: np.ndarray, max_gap_m: float = 0.15) -> float:
+def _scan_normals(pts: np.ndarray, max_gap_m: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
+    """Unit surface normals ``(N, 2)`` from each point's neighbours in scan order.
+
+    Points whose neighbours are farther than ``max_gap_m`` (edges, sparse returns)
+    get ``has_normal = False``.
+    """
+    n = np.zeros_like(pts)
+    ok = np.zeros(len(pts), dtype=bool)
+    if len(pts) < 3:
+        return n, ok
+    t = pts[2:] - pts[:-2]
+    gap = np.maximum(np.hypot(*(pts[1:-1] - pts[:-2]).T), np.hypot(*(pts[2:] - pts[1:-1]).T))
+    norm = np.hypot(*t.T)
+    ok[1:-1] = (gap < max_gap_m) & (norm > 1e-9)
+    n[1:-1] = np.stack([-t[:, 1], t[:, 0]], axis=1) / np.maximum(norm, 1e-12)[:, None]
+    n[~ok] = 0.0
+    return n, ok
+
+
+def _scan_constraint(pts: np.ndarray) -> float:
     """Smallest eigenvalue of ``sum n n^T / N`` over the scan's local surface normals.
 
-    Normals come from each point's neighbours in scan order (points whose
-    neighbours are farther than ``max_gap_m`` count as unconstraining), so a
-    straight corridor gives about 0 and a corner about 0.5.
+    A straight corridor gives about 0 and a corner about 0.5.
     """
     if len(pts) < 3:
         return 0.0
-    t = pts[2:] - pts[:-2]
-    gap = np.maximum(np.hypot(*(pts[1:-1] - pts[:-2]).T), np.hypot(*(pts[2:] - pts[1:-1]).T))
-    ok = gap < max_gap_m
-    t = t[ok]
-    if len(t) == 0:
-        return 0.0
-    n = np.stack([-t[:, 1], t[:, 0]], axis=1) / np.maximum(np.hypot(*t.T), 1e-12)[:, None]
-    H = n.T @ n / len(pts)
-    return float(np.linalg.eigvalsh(H).min())
+    n, _ = _scan_normals(pts)
+    return float(np.linalg.eigvalsh(n.T @ n / len(pts)).min())
 
 
 def match_scan(
@@ -330,6 +378,16 @@ def match_scan(
         raise WorkbenchError(f"match_scan: `initial_pose` must be finite (3,), got {guess}")
     if isinstance(field, OccupancyGrid):
         field = LikelihoodField.from_grid(field)
+    if opt.known_only:
+        c, s = np.cos(guess[2]), np.sin(guess[2])
+        fr, fc = field.to_cells(np.stack([guess[0] + c * pts[:, 0] - s * pts[:, 1],
+                                          guess[1] + s * pts[:, 0] + c * pts[:, 1]], axis=1))
+        ir, ic = np.floor(fr).astype(np.int64), np.floor(fc).astype(np.int64)
+        rows, cols = field.known.shape
+        inside = (ir >= 0) & (ir < rows) & (ic >= 0) & (ic < cols)
+        keep = np.zeros(len(pts), dtype=bool)
+        keep[inside] = field.known[ir[inside], ic[inside]]
+        pts = pts[keep]
     fail = MatchResult(guess.copy(), np.eye(3), 0.0, 0.0, 0.0, len(pts), False)
     if len(pts) < max(opt.min_points, 3) or float(field.likelihood.max(initial=0.0)) <= 0.0:
         return fail

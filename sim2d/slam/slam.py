@@ -90,6 +90,11 @@ class SlamOptions:
         travel being the path length since the matched place (odometry drift).
     loop_attempt_every : int
         Try a scan closure every this many keyframes.
+    loop_cooldown_keyframes : int
+        After an accepted scan closure, wait this many keyframes before the next try.
+    rebuild_shift_m : float
+        Rebuild the grid after an optimisation only if some keyframe moved more
+        than this (position plus 3.5 m x heading change, the LIDAR's reach).
     submap_keyframes : int
         Keyframes either side of the matched one in a closure submap.
     landmark_track_gate_m : float
@@ -132,6 +137,8 @@ class SlamOptions:
     loop_gate_base_m: float = 0.3
     loop_gate_drift_fraction: float = 0.1
     loop_attempt_every: int = 3
+    loop_cooldown_keyframes: int = 10
+    rebuild_shift_m: float = 0.025
     submap_keyframes: int = 6
     landmark_track_gate_m: float = 0.6
     landmark_revisit_keyframes: int = 20
@@ -211,6 +218,7 @@ class Slam:
         self.landmark_map = LandmarkMap()
         self.n_updates = 0
         self.n_tracking_failures = 0
+        self.n_rebuilds = 0
         self.last_match: MatchResult | None = None
         self._pose = np.zeros(3)
         self._cov = np.diag([1e-6, 1e-6, 1e-6])
@@ -220,6 +228,7 @@ class Slam:
         self._rel: list[np.ndarray] = []
         self._field: LikelihoodField | None = None
         self._field_version = -1
+        self._field_center: np.ndarray | None = None
         self._pending: dict[int, tuple[np.ndarray, int]] = {}
         self._last_attempt_kf = -(10**9)
 
@@ -321,8 +330,14 @@ class Slam:
 
     # ------------------------------------------------------------------ internals
     def _likelihood(self) -> LikelihoodField:
-        if self._field is None or self._field_version != self.grid.version:
-            self._field = LikelihoodField.from_grid(self.grid)
+        # A window around the robot: LIDAR range plus the search window plus a margin
+        # for the motion until the next keyframe rebuilds it.
+        moved = (self._field_center is None
+                 or np.hypot(*(self._pose[:2] - self._field_center)) > 1.0)
+        if self._field is None or self._field_version != self.grid.version or moved:
+            self._field_center = self._pose[:2].copy()
+            self._field = LikelihoodField.from_grid(self.grid, center_xy=self._field_center,
+                                                    half_width_m=5.0)
             self._field_version = self.grid.version
         return self._field
 
@@ -398,13 +413,18 @@ class Slam:
     def _optimize(self) -> None:
         last = self.keyframes[-1].index
         rel_now = relative(self.graph.nodes[last], self._pose)
+        before = self.graph.poses
         self.graph.optimize(self.options.optimizer)
         self._pose = compose(self.graph.nodes[last], rel_now)
         self._cov = np.diag([1e-6, 1e-6, 1e-6])
-        self.grid = self.grid.empty_like()
-        for kf in self.keyframes:
-            self.grid.update(self.graph.nodes[kf.index], kf.scan)
-        self._field = None
+        moved = self.graph.poses - before
+        shift = np.hypot(moved[:, 0], moved[:, 1]) + 3.5 * np.abs(wrap_angle(moved[:, 2]))
+        if float(shift.max(initial=0.0)) > self.options.rebuild_shift_m:
+            self.grid = self.grid.empty_like()
+            for kf in self.keyframes:
+                self.grid.update(self.graph.nodes[kf.index], kf.scan)
+            self.n_rebuilds += 1
+            self._field = None
         self.landmark_map.refresh(self.graph.poses)
 
     def _try_scan_closure(self) -> None:
@@ -424,7 +444,8 @@ class Slam:
             return
         j = int(np.flatnonzero(ok)[np.argmin(dist[ok])])
         self._last_attempt_kf = i
-        self._verify(i, j, here, "scan")
+        if self._verify(i, j, here, "scan"):
+            self._last_attempt_kf = i + opt.loop_cooldown_keyframes - opt.loop_attempt_every
 
     def _landmarks(self, observations: Sequence[LandmarkObservation]) -> None:
         if not observations:

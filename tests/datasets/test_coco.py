@@ -252,3 +252,13 @@ def test_write_image_helper_is_usable(tmp_path):
     write_image(tmp_path / "images" / "a.png", np.zeros((3, 4, 3), np.uint8))
     write_coco([Annotation("a.png", 4, 3)], tmp_path / "gt.json")
     assert load_coco(tmp_path / "gt.json")[0].image.shape == (3, 4, 3)
+
+
+def test_save_dataset_is_byte_identical_when_repeated(tmp_path):
+    rng = np.random.default_rng(5)
+    imgs = [rng.integers(0, 255, (30, 40, 3), dtype=np.uint8) for _ in range(2)]
+    ds = ListDataset(_annotations(), imgs)
+    a = save_dataset(ds, tmp_path / "a", progress=False)
+    b = save_dataset(ds, tmp_path / "b", progress=False)
+    assert a.read_bytes() == b.read_bytes()
+    assert (tmp_path / "a/images/a.jpg").read_bytes() == (tmp_path / "b/images/a.jpg").read_bytes()

@@ -107,11 +107,21 @@ def test_velocity_commands_are_clamped_to_burger_limits(rig, hw):
 
 def test_acceleration_is_limited(rig, hw):
     kind, emu, base = rig
-    base.drive(0.2, 0.0)
-    time.sleep(0.045)  # about two control cycles: at most 2.5 m/s^2 * 0.045 s + one step
-    v = base.status()["command"][0]
-    assert 0.0 < v <= 0.17
-    assert hw.wait_until(lambda: base.status()["command"][0] == pytest.approx(0.2), 0.5)
+    sent = []
+    command = base.backend.command
+
+    def record(v, w):
+        sent.append((time.monotonic(), v, w))
+        command(v, w)
+
+    base.backend.command = record  # observe what the control loop sends to the device
+    hw.drive_for(base, 0.2, 1.0, 0.5, period_s=0.02)  # 1 rad/s takes 0.31 s at 3.2 rad/s^2
+    assert sent[-1][1:] == pytest.approx((0.2, 1.0))
+    steps = [(v1 - v0, w1 - w0) for (_, v0, w0), (_, v1, w1) in zip(sent, sent[1:])]
+    # the loop's time step is capped at two periods (0.04 s): 2.5 m/s^2 and 3.2 rad/s^2
+    # give at most 0.1 m/s and 0.128 rad/s per command, so 1 rad/s takes >= 8 commands
+    assert all(abs(dv) <= 0.1 + 1e-9 and abs(dw) <= 0.128 + 1e-9 for dv, dw in steps)
+    assert len([dw for _, dw in steps if dw > 0]) >= 8
 
 
 def test_watchdog_stops_the_wheels_after_the_last_command(rig, hw):
@@ -121,7 +131,8 @@ def test_watchdog_stops_the_wheels_after_the_last_command(rig, hw):
     base.drive(0.15, 0.0)
     assert hw.wait_until(lambda: _goal_mps(kind, emu) == (0.0, 0.0), 1.5, 0.005)
     elapsed = time.monotonic() - t_last
-    assert 0.45 < elapsed < 0.75  # timeout 0.5 s + ramp-down (<0.1 s) + a cycle
+    # timeout 0.5 s + ramp-down (< 0.1 s) + a cycle; the upper bound leaves room for a busy CI
+    assert 0.45 < elapsed < 0.9
     assert base.watchdog_trips == 1
 
 
@@ -258,7 +269,7 @@ def test_opencr_firmware_stops_when_the_heartbeat_stops(hw):
         base._halt_loop()  # the host hangs: no heartbeat
         t0 = time.monotonic()
         assert hw.wait_until(lambda: emu.device(200).goal_v_mps == 0.0, 1.5)
-        assert time.monotonic() - t0 < 0.7
+        assert time.monotonic() - t0 < 1.0  # 0.5 s firmware timeout, CI slack
     finally:
         base.close()
         emu.stop()

@@ -150,10 +150,9 @@ def test_label_boxes_and_polygon_in_jupyterlab_and_survive_a_killed_kernel(lab):
             _wait_for(lambda: labels.exists(), what="the session file")
             assert _read(labels)["annotations"] == []
             assert "n/p next/previous frame" in page.inner_text(".wb-label .wb-help")
-            bb = canvas.bounding_box()
-            sx = bb["width"] / 320.0  # CSS pixels per image pixel
-
-            def at(x, y):
+            def at(x, y):  # image pixel -> page position (the page may have scrolled)
+                bb = canvas.bounding_box()
+                sx = bb["width"] / 320.0  # CSS pixels per image pixel
                 return bb["x"] + x * sx, bb["y"] + y * sx
 
             # 1. draw a door box by dragging
@@ -206,7 +205,22 @@ def test_label_boxes_and_polygon_in_jupyterlab_and_survive_a_killed_kernel(lab):
             page.keyboard.press("n")
             _wait_for(lambda: _read(labels)["workbench_session"]["last_frame"] == 1,
                       what="next frame stored")
-            # 7. an edit on frame 1, then kill the kernel without warning
+            # 7. a default box layout on frame 1; drag its top-left corner in layout mode
+            page.click("button:has-text('Default box layout')")
+            canvas.scroll_into_view_if_needed()
+            _wait_for(lambda: _read(labels)["images"][1].get("box_corners"),
+                      what="default box layout")
+            page.mouse.move(*at(320 / 3, 80))
+            page.mouse.down()
+            page.mouse.move(*at(100, 74), steps=3)
+            page.mouse.move(*at(96, 70), steps=3)
+            page.mouse.up()
+            tl = _wait_for(lambda: (c := _read(labels)["images"][1]["box_corners"][0])[0] < 100
+                           and c, what="dragged corner")
+            assert abs(tl[0] - 96) < 2 and abs(tl[1] - 70) < 2
+            canvas.focus()
+            page.keyboard.press("b")
+            # 8. an edit on frame 1, then kill the kernel without warning
             page.mouse.move(*at(120, 60))
             page.mouse.down()
             page.mouse.move(*at(150, 120), steps=4)

@@ -119,3 +119,25 @@ def test_corner_error_is_scale_invariant(seed, s):
     pred = gt + rng.normal(0, 5, (4, 2))
     a = corner_error(pred, gt, 100, 80).error
     assert corner_error(pred * s, gt * s, 100 * s, 80 * s).error == pytest.approx(a)
+
+
+def test_real_hedau_polygons_and_fields_agree_under_both_pixel_errors(tmp_path):
+    import os
+    from pathlib import Path
+
+    from workbench.annotation import LayoutAnnotation
+    from workbench.datasets.hedau import load_hedau
+
+    root = Path(os.environ.get("SCENE_WORKBENCH_DATA",
+                               Path(__file__).resolve().parents[2].parent / "shared" / "data"))
+    if not (root / "hedau").is_dir():
+        pytest.skip(f"real data {root / 'hedau'} is absent (set SCENE_WORKBENCH_DATA)")
+    ds = load_hedau(root / "hedau")
+    errs = []
+    for i in range(0, len(ds), 25):
+        a = ds.annotation(i)
+        raster = LayoutAnnotation(polygons=a.layout.polygons).face_map(a.width, a.height)
+        errs.append(hedau_pixel_error(raster, a.layout.fields).error)
+        assert lsun_pixel_error(raster, a.layout.fields).error <= errs[-1] + 1e-12
+    # hand-drawn polygons and the authors' mask differ by a few percent at most
+    assert np.median(errs) < 0.05

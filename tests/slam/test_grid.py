@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
-from slam_sim_helpers import raycast, rectangle
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from slam_sim_helpers import raycast, rectangle
 
 from sim2d.scan import LaserScan
 from sim2d.slam.grid import OccupancyGrid, SensorModel, rasterize_segments
@@ -59,7 +59,7 @@ def test_growable_grid_extends_to_hold_the_scan():
 def test_fixed_grid_clips_beams_without_error():
     g = OccupancyGrid(resolution_m=0.05, origin_xy=(0, 0), shape=(10, 10), growable=False)
     g.update([0.25, 0.25, 0.0], raycast([0.25, 0.25, 0.0], rectangle(-2, -2, 2, 2)))
-    assert g.shape == (10, 10) and g.free().any()
+    assert g.shape == (10, 10) and (g.log_odds < 0).any()
 
 
 def test_rasterized_room_has_free_interior_and_walls():

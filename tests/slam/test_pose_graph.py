@@ -7,10 +7,6 @@ from workbench.errors import WorkbenchError
 
 
 def _square(n_side=5, side=4.0):
-    poses = []
-    for k in range(4):
-        for s in range(n_side):
-            poses.append([0, 0, 0])
     # Walk the square: straight steps, turn 90 degrees at corners.
     true = [np.zeros(3)]
     step = side / n_side
@@ -71,3 +67,18 @@ def test_bad_edges_raise():
         g.add_edge(0, 1, [1, 0, 0], -np.eye(3))
     with pytest.raises(WorkbenchError, match="kernel"):
         OptimizeOptions(kernel="tukey")
+
+
+def test_analytic_jacobians_match_finite_differences():
+    rng = np.random.default_rng(3)
+    X = rng.normal(0, 1, (2, 3))
+    Z = rng.normal(0, 1, (1, 3))
+    I, J = np.array([0]), np.array([1])
+    e, A, B = PoseGraph._linearize(X, I, J, Z)
+    h = 1e-6
+    for node, jac in ((0, A), (1, B)):
+        for k in range(3):
+            Xp = X.copy()
+            Xp[node, k] += h
+            ep, _, _ = PoseGraph._linearize(Xp, I, J, Z)
+            assert np.allclose((ep - e)[0] / h, jac[0][:, k], atol=1e-4)

@@ -141,11 +141,18 @@ class AcfOptions:
     tree_depth : int
         Depth of the decision trees (2).
     frac_ftrs : float
-        Fraction of features tried at each tree node (1).
+        Fraction of features tried at each tree node (1/16, the setting of the
+        toolbox's ``acfDemoInria``; 1 = ``binaryTreeTrain``'s default). Regularises
+        and speeds training 16x.
     n_bins : int
         Quantisation bins of the features (256).
     flip : bool
         Add mirrored positives (True).
+    n_jitter : int
+        Extra positives per box with the box shifted and scaled at random (4);
+        with the few hundred boxes of real sets this matters more than the trees.
+    jitter : float
+        Jitter amplitude as a fraction of the box size (0.05).
     min_box_px : float
         Boxes with width or height under this are skipped (8), with a warning.
     nms_overlap : float
@@ -169,9 +176,11 @@ class AcfOptions:
     n_acc_neg: int = 10000
     n_per_neg: int = 25
     tree_depth: int = 2
-    frac_ftrs: float = 1.0
+    frac_ftrs: float = 0.0625
     n_bins: int = 256
     flip: bool = True
+    n_jitter: int = 4
+    jitter: float = 0.05
     min_box_px: float = 8.0
     nms_overlap: float = 0.65
     max_detections: int = 100
@@ -192,6 +201,8 @@ class AcfOptions:
                self.n_shapes)
         _check(self.tree_depth == 2, "tree_depth must be 2 (depth-2 trees)", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
+        _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,
+               "n_jitter must be >= 0 and jitter in [0, 0.5)", (self.n_jitter, self.jitter))
         _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
         _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,
                "n_neg must be >= 1 and n_acc_neg >= n_neg", (self.n_neg, self.n_acc_neg))

@@ -137,6 +137,16 @@ def crop_window(
     return np.ascontiguousarray(chns, np.float32).ravel()
 
 
+def _jittered(box: np.ndarray, amount: float, r: np.random.Generator) -> np.ndarray:
+    """The box shifted by up to ``amount`` of its size and scaled by up to ``1 +- amount``."""
+    x, y, w, h = box
+    s = np.exp(r.uniform(-amount, amount, 2))
+    cx = x + w / 2 + r.uniform(-amount, amount) * w
+    cy = y + h / 2 + r.uniform(-amount, amount) * h
+    w2, h2 = w * s[0], h * s[1]
+    return np.array([cx - w2 / 2, cy - h2 / 2, w2, h2])
+
+
 def _cut(image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     h, w = image.shape[:2]
     px0, py0 = max(0, -x0), max(0, -y0)
@@ -310,8 +320,11 @@ def train_detector(
     pos_feats: list[list[np.ndarray]] = [[] for _ in specs]
     with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
 
+    jitter_seeds = gen.integers(0, 2**31, len(gts))
+
     def positives(i: int, img: np.ndarray, ex: np.ndarray | None) -> list[tuple[int, np.ndarray]]:
         out = []
+        r = np.random.default_rng(jitter_seeds[i])
         for c in classes:
             bx = gts[i].pos[c]
             if len(bx) == 0:
@@ -324,6 +337,10 @@ def train_detector(
                 if opts.flip:
                     out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
                                                flip=True)))
+                for _ in range(opts.n_jitter):
+                    out.append((k, crop_window(img, _jittered(b, opts.jitter, r), specs[k],
+                                               extra=ex, options=opts,
+                                               flip=bool(opts.flip and r.random() < 0.5))))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):

@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "evaluate",
     "reproduce",
     "sim",
+    "layout",
 )
 
 

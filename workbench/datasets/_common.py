@@ -15,7 +15,7 @@ from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.imageio import read_image
 
-__all__ = ["FileDataset", "image_size", "checked_box", "BoxCheck", "STRICT"]
+__all__ = ["FileDataset", "image_size", "checked_box", "touches_border", "BoxCheck", "STRICT"]
 
 
 @dataclass
@@ -138,3 +138,20 @@ def checked_box(
     t = check.tolerance_px
     clipped = x0 < -t or y0 < -t or x1 > width + t or y1 > height + t
     return cx0, cy0, cx1 - cx0, cy1 - cy0, bool(clipped)
+
+
+def touches_border(x: float, y: float, w: float, h: float, *, width: int, height: int,
+                   tol_px: float = 1.0) -> bool:
+    """True when a box ``(x, y, w, h)`` reaches within ``tol_px`` of the image border.
+
+    Formats without a truncation flag (YOLO, CSV) mark such boxes ``partial``: the
+    object most likely continues outside the image.
+
+    Examples
+    --------
+    >>> touches_border(0.5, 10, 5, 5, width=100, height=100), touches_border(10, 10, 5, 5,
+    ...     width=100, height=100)
+    (True, False)
+    """
+    return bool(x <= tol_px or y <= tol_px or x + w >= width - tol_px
+                or y + h >= height - tol_px)

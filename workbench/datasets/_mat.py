@@ -28,7 +28,7 @@ def load_mat(path: str | PathLike[str], required: Sequence[str]) -> dict[str, An
         raise WorkbenchError("MAT file not found", path=p)
     try:
         d = sio.loadmat(p)
-    except (ValueError, TypeError, OSError, NotImplementedError) as e:
+    except Exception as e:  # scipy raises many types for corrupt files
         raise WorkbenchError(f"not a readable MATLAB .mat file (v4-v7.2): {e}", path=p) from e
     have = sorted(k for k in d if not k.startswith("__"))
     missing = [k for k in required if k not in d]

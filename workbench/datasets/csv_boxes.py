@@ -19,7 +19,7 @@ from os import PathLike
 from pathlib import Path
 
 from workbench.annotation import Annotation, Box
-from workbench.datasets._common import STRICT, BoxCheck, FileDataset, checked_box
+from workbench.datasets._common import STRICT, BoxCheck, FileDataset, checked_box, touches_border
 from workbench.datasets.coco import _relabel, class_mapping
 from workbench.errors import WorkbenchError
 from workbench.fileio import atomic_write_text
@@ -92,7 +92,8 @@ def load_csv_boxes(
             continue
         x, y, bw, bh, clipped = got
         extra = {} if dist is None else {"distance_m": dist}
-        a.boxes.append(Box(x, y, bw, bh, row["class"], partial=clipped, extra=extra))
+        part = clipped or touches_border(x, y, bw, bh, width=w, height=h)
+        a.boxes.append(Box(x, y, bw, bh, row["class"], partial=part, extra=extra))
     anns = list(order.values())
     if classes is not None:
         known = sorted({b.label for a in anns for b in a.boxes})

@@ -52,7 +52,7 @@ def _records_from_mat(p: Path) -> list[dict[str, Any]]:
 
     try:
         d = sio.loadmat(p)
-    except (ValueError, TypeError, OSError, NotImplementedError) as e:
+    except Exception as e:  # scipy raises many types for corrupt files
         raise WorkbenchError(f"not a readable MATLAB .mat file: {e}", path=p) from e
     structs = {k: v for k, v in d.items() if not k.startswith("__")
                and isinstance(v, np.ndarray) and v.dtype.names and "image" in v.dtype.names}

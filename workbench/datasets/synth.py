@@ -324,7 +324,7 @@ class SynthDataset(Dataset):
                        partial=accept.__name__ == "_want_partial")
             if cam is None:
                 continue
-            out = renderer.render(cam, shade=False)
+            out = renderer.render(cam, shade=False, layout=False)
             label = "door" if kind == "door" else ("text" if hasattr(t, "text") else "sign")
             idx = (plan.doors if label == "door" else plan.plates if label == "text"
                    else plan.signs).index(t)

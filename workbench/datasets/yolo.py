@@ -27,7 +27,14 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from workbench.annotation import Annotation, Box
-from workbench.datasets._common import STRICT, BoxCheck, FileDataset, checked_box, image_size
+from workbench.datasets._common import (
+    STRICT,
+    BoxCheck,
+    FileDataset,
+    checked_box,
+    image_size,
+    touches_border,
+)
 from workbench.datasets.base import Dataset
 from workbench.datasets.coco import _relabel, class_mapping
 from workbench.errors import WorkbenchError
@@ -83,7 +90,8 @@ def _parse_label_file(p: Path, names: Sequence[str], width: int, height: int,
         if got is None:
             continue
         x, y, bw, bh, clipped = got
-        boxes.append(Box(x, y, bw, bh, names[k], partial=clipped))
+        part = clipped or touches_border(x, y, bw, bh, width=width, height=height)
+        boxes.append(Box(x, y, bw, bh, names[k], partial=part))
     return boxes
 
 

@@ -56,7 +56,10 @@ class VanishingOptions:
         Focal hypotheses as multiples of the longer image side when the focal is
         unknown. Default (0.6, 0.8, 1.0, 1.25, 1.6).
     refine_steps : int
-        Rounds of weighted least-squares refinement of the best triplet. Default 3.
+        Rounds of weighted least-squares refinement of a triplet. Default 3.
+    n_refine : int
+        The best ``n_refine`` hypotheses are refined; the best refined one wins.
+        Default 8.
     min_segments : int
         Fewer segments than this -> not found. Default 8.
     rng : int
@@ -67,6 +70,7 @@ class VanishingOptions:
     n_hypotheses: int = 600
     focal_factors: tuple[float, ...] = (0.6, 0.8, 1.0, 1.25, 1.6)
     refine_steps: int = 3
+    n_refine: int = 8
     min_segments: int = 8
     rng: int = 0
 
@@ -358,14 +362,16 @@ def estimate_vanishing_points(
         return empty
     scores = np.concatenate([_support(segment_vp_sines(segs, hv[i:i + 256]), lengths, thr)
                              for i in range(0, len(hv), 256)])
-    i = int(np.argmax(scores))
-    fb = float(hf[i])
-    vb = hv[i]
-    d0 = _orthogonalise(_normalise(np.column_stack([
-        (vb[:, 0] - pp[0] * vb[:, 2]) / fb, (vb[:, 1] - pp[1] * vb[:, 2]) / fb, vb[:, 2]])))
-    best = (float(scores[i]), d0, fb)
-    _, d, fbest = best
-    d, score = _refine(d, segs, lengths, fbest, pp, thr, opts.refine_steps)
+    best = (-np.inf, None, None)
+    for i in np.argsort(-scores)[: opts.n_refine]:  # refine the best few, keep the best
+        fb = float(hf[i])
+        vb = hv[i]
+        d0 = _orthogonalise(_normalise(np.column_stack([
+            (vb[:, 0] - pp[0] * vb[:, 2]) / fb, (vb[:, 1] - pp[1] * vb[:, 2]) / fb, vb[:, 2]])))
+        d0, s0 = _refine(d0, segs, lengths, fb, pp, thr, opts.refine_steps)
+        if s0 > best[0]:
+            best = (s0, d0, fb)
+    score, d, fbest = best
     if focal is None:
         v_img = directions_to_image(d, fbest, pp)
         for fh in fbest * np.geomspace(0.8, 1.25, 9):

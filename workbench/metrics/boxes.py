@@ -10,7 +10,9 @@ Matching (per image and class)
     true nor a false positive, and an ignore box can absorb many detections;
     otherwise it is a false positive. Ignore boxes do not count as ground truth.
     This is pycocotools' ``COCOeval.evaluateImg`` at one IoU threshold with
-    unlimited detections per image, and ``bbGt('evalRes')`` with ``mul=0``.
+    unlimited detections per image, ``bbGt('evalRes')`` with ``mul=0``, and
+    (without ignore regions) MATLAB's ``assignDetectionsToGroundTruth``: the
+    first maximum IoU wins, a matched box is removed from consideration.
 
 Ranking
     All detections of a class are concatenated in image order (each image's

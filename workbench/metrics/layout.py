@@ -12,8 +12,10 @@ Hedau pixel error
 LSUN pixel error
     Face identities are matched one-to-one to maximise the agreeing pixels
     (Hungarian assignment on the overlap table), so a prediction that calls the
-    left wall "middle" is not penalised for the name; error = 1 - agreeing /
-    scored pixels (the LSUN room-layout challenge's measure).
+    left wall "middle" is not penalised for the name; error = scored pixels that
+    disagree after the matching, over the image area ``H * W`` (the LSUN
+    room-layout challenge's measure; LSUN maps label every pixel, and the same
+    denominator as Hedau's keeps ``lsun <= hedau``).
 Corner error
     Predicted and ground-truth key points are matched one-to-one by least total
     distance (Hungarian); the error is the mean matched distance over the image
@@ -112,8 +114,8 @@ def lsun_pixel_error(pred: np.ndarray, gt: np.ndarray) -> PixelError:
     """
     p, g = _maps(pred, gt)
     scored = np.isin(g, _CODES)
-    n = int(scored.sum())
-    if n == 0:
+    n = g.size
+    if not scored.any():
         return PixelError(0.0, {f: 0.0 for f in BOX_FACES}, {})
     k = len(_CODES)
     gi = np.searchsorted(_CODES, g[scored])  # codes are 1..5 -> 0..4

@@ -42,6 +42,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -224,8 +225,8 @@ def manhattan_frame(plan: FloorPlan) -> np.ndarray:
 
     Examples
     --------
-    >>> manhattan_frame(FloorPlan.box_room(4.0, 3.0)).round(6).tolist()
-    [[1.0, 0.0], [-0.0, 1.0]]
+    >>> (manhattan_frame(FloorPlan.box_room(4.0, 3.0)).round(6) + 0.0).tolist()
+    [[1.0, 0.0], [0.0, 1.0]]
     """
     if not plan.walls:
         return np.eye(2)
@@ -357,6 +358,16 @@ def _tint(color) -> tuple[float, float, float]:
     return tuple(float(c) / 255.0 for c in color)  # type: ignore[return-value]
 
 
+_TEXTURE_VARIANTS = 16
+
+
+@functools.lru_cache(maxsize=128)
+def _material_variant(name: str, variant: int, size: int):
+    """One of ``_TEXTURE_VARIANTS`` deterministic patterns per material (cached: building
+    a texture costs more than rendering a frame)."""
+    return material_texture(name, np.random.default_rng([variant, len(name), size]), size=size)
+
+
 # ---------------------------------------------------------------------------- renderer
 class Renderer:
     """A plan's geometry and textures, ready to render many frames.
@@ -372,11 +383,10 @@ class Renderer:
 
     Examples
     --------
-    >>> plan = FloorPlan.box_room(4.0, 3.0)
-    >>> r = Renderer(plan, rng=0, realism="fast")
-    >>> out = r.render(Camera.from_fov(64, 48, 60.0, position=(1.0, 1.5, 1.2)), rng=0)
-    >>> out.image.shape, out.faces[-1, 32] == 1, out.faces[0, 32] == 5   # floor, ceiling
-    ((48, 64, 3), True, True)
+    >>> r = Renderer(FloorPlan.box_room(8.0, 6.0), rng=0, realism="fast")
+    >>> out = r.render(Camera.from_fov(64, 48, 60.0, position=(4.0, 3.0, 1.3)), rng=0)
+    >>> out.image.shape, int(out.faces[-1, 32]), int(out.faces[0, 32])   # floor, ceiling
+    ((48, 64, 3), 1, 5)
     """
 
     def __init__(self, plan: FloorPlan, *, rng: int | np.random.Generator | None = None,
@@ -401,7 +411,8 @@ class Renderer:
 
         def material(name: str) -> tuple[int, float]:
             if name not in materials:
-                t = material_texture(name, tex_rng, size=opts.texture_size)
+                variant = int(tex_rng.integers(_TEXTURE_VARIANTS))
+                t = _material_variant(name, variant, opts.texture_size)
                 materials[name] = (atlas.add_pattern(t.rgb), t.tile_m)
             return materials[name]
 
@@ -571,7 +582,7 @@ class Renderer:
         return np.append(face, 0).astype(np.uint8)  # index -1 (no hit) -> 0
 
     def render(self, camera: Camera, *, rng: int | np.random.Generator | None = None,
-               shade: bool = True) -> Rendering:
+               shade: bool = True, layout: bool = True) -> Rendering:
         """Render one frame.
 
         Parameters
@@ -582,6 +593,9 @@ class Renderer:
         shade : bool
             False computes the ground truth only (``image`` is None), several times
             faster; the ground truth is identical.
+        layout : bool
+            False skips the empty-room layout (``layout`` has only ``label_map``,
+            ``vp`` and ``focal``), e.g. for the robot camera.
 
         Returns
         -------
@@ -610,12 +624,17 @@ class Renderer:
         wall_id = np.append(q["wall"], -1).astype(np.int32)[prim]
         instance_id = np.append(q["inst"], 0).astype(np.int32)[prim]
         boxes = self._boxes(camera, R, Rt, C, depth, instance_id)
-        layout = self._layout(camera, R, Rt, C, faces)
+        if layout:
+            lay = self._layout(camera, R, Rt, C, faces)
+        else:
+            lay = LayoutAnnotation(label_map=faces, vp=camera.vanishing_points(
+                np.column_stack([np.vstack([[0.0, 0.0], self._frame]), [1.0, 0.0, 0.0]])),
+                focal=float(camera.fx))
         image = None
         if shade:
             image = self._shade(camera, Rt, prim, sbuf, tbuf, rng)
         depth32 = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
-        return Rendering(image, faces, depth32, wall_id, instance_id, layout, boxes, camera)
+        return Rendering(image, faces, depth32, wall_id, instance_id, lay, boxes, camera)
 
     # ------------------------------------------------------------ shading
     def _shade(self, camera, Rt, prim, sbuf, tbuf, rng) -> np.ndarray:

@@ -1,0 +1,56 @@
+import numpy as np
+
+from workbench.annotation import FACE_CODES
+from workbench.layout.scoring import (
+    ScoringOptions,
+    candidate_features,
+    grid_channels,
+    grid_points,
+    hedau_loss,
+    n_features,
+    pixel_error_grid,
+    train_scorer,
+)
+
+
+def test_hedau_loss_is_zero_for_the_truth_and_counts_a_missing_face():
+    xy = grid_points(8, 4, ScoringOptions(grid_w=8, grid_h=4))
+    gt = np.full(32, FACE_CODES["middle"], np.uint8)
+    gt[:8] = FACE_CODES["ceiling"]
+    pred = np.full((1, 32), FACE_CODES["middle"], np.uint8)
+    loss = hedau_loss(np.vstack([gt[None], pred]), gt, xy)
+    assert loss[0] == 0.0
+    # ceiling missing: presence 1 + (1 - IoU) 1; middle IoU 24/32 and a centroid shift
+    assert loss[1] > 2.25
+
+
+def test_pixel_error_grid_ignores_unlabelled_points():
+    gt = np.array([1, 1, 0, 3], np.uint8)
+    assert pixel_error_grid(np.array([[1, 3, 5, 3]], np.uint8), gt)[0] == 1 / 3
+
+
+def test_features_have_the_documented_length():
+    o = ScoringOptions(grid_w=8, grid_h=6)
+    conf = np.full((12, 16, 6), 1 / 6, np.float32)
+    lines = np.zeros((12, 16, 4), np.float32)
+    lines[3, :, 0] = 1
+    ch = grid_channels(conf, lines, o)
+    lab = np.random.default_rng(0).integers(1, 6, size=(5, 48)).astype(np.uint8)
+    f = candidate_features(lab, ch, (6, 8))
+    assert f.shape == (5, n_features())
+    # area features of the five faces sum to one
+    area = f[:, 0:70:14]
+    np.testing.assert_allclose(area.sum(1), 1.0, rtol=1e-5)
+
+
+def test_structured_svm_learns_to_pick_the_lowest_loss_candidate():
+    rng = np.random.default_rng(0)
+    feats, losses = [], []
+    w_true = rng.normal(size=6)
+    for _ in range(30):
+        f = rng.normal(size=(40, 6))
+        feats.append(f)
+        losses.append(np.argsort(np.argsort(-(f @ w_true))).astype(float) / 10)  # 0 = best
+    fit = train_scorer(feats, losses, c=10.0, epochs=200)
+    picked = [lo[np.argmax(fit.score(f))] for f, lo in zip(feats, losses)]
+    assert np.mean(picked) < 0.15  # random picking would average about 2.0
