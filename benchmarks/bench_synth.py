@@ -2,7 +2,8 @@
 
 Writes ``--n`` (default 900) 640x480 ``doors`` images with COCO annotations to a
 temporary folder (deleted afterwards) with :func:`workbench.datasets.coco.save_dataset`
-and prints the wall time, images/s and the peak resident memory of the process
+and prints the wall time, the process's CPU time (the figure that does not depend
+on other jobs sharing the machine), images/s and the peak resident memory of the process
 (``resource.getrusage``) before and after.
 
 Run: ``nice -n 10 python benchmarks/bench_synth.py [--n 900] [--visibility any]``
@@ -46,15 +47,16 @@ def main() -> None:
     ds = load("doors", n=args.n, seed=args.seed, width=args.width, height=args.height,
               visibility=args.visibility)
     with tempfile.TemporaryDirectory() as tmp:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         path = save_dataset(ds, Path(tmp) / "doors", progress=False)
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
         size = sum(p.stat().st_size for p in (Path(tmp) / "doors").rglob("*") if p.is_file())
         n_boxes = sum(len(a.boxes) for a in ds.annotations())
     print(f"doors (visibility={args.visibility}): {args.n} images "
           f"{args.width}x{args.height}, {n_boxes} boxes, {size / 2**20:.1f} MiB written "
           f"({path.name})")
-    print(f"wall time {wall:.1f} s = {args.n / wall:.2f} images/s; "
+    print(f"wall time {wall:.1f} s = {args.n / wall:.2f} images/s (CPU {cpu:.1f} s = "
+          f"{args.n / cpu:.2f} images/s of one core); "
           f"peak RSS {before:.0f} MiB before, {_peak_mb():.0f} MiB after")
 
 

@@ -116,6 +116,10 @@ class Labeler:
         self.export_path = W.Text(value=str(Path(s.path).with_suffix("")) + "_export",
                                   description="export to", layout=W.Layout(width="420px"))
         self.export_btn = W.Button(description="Export training data", button_style="success")
+        self.import_spec = W.Text(placeholder="coco:FILE, yolo:DIR or hedau:DIR",
+                                  description="import", layout=W.Layout(width="420px"))
+        self.import_btn = W.Button(description="Import labels",
+                                   tooltip="add the boxes, layouts and tags of other labels")
         self.status = W.HTML()
 
         self.prev_btn.on_click(lambda _b: self._step(-1))
@@ -129,6 +133,7 @@ class Labeler:
         self.propagate_btn.on_click(lambda _b: self._guard(self._propagate))
         self.accept_btn.on_click(lambda _b: self._guard(self._accept))
         self.export_btn.on_click(lambda _b: self._guard(self._export))
+        self.import_btn.on_click(lambda _b: self._guard(self._import))
         self.slider.observe(self._on_slider, names="value")
         self.tags.observe(self._on_tags, names="value")
         self.done.observe(self._on_done, names="value")
@@ -142,6 +147,7 @@ class Labeler:
             W.HBox([self.prefill_btn, self.boxlayout_btn, self.n_frames, self.detector,
                     self.propagate_btn, self.accept_btn]),
             W.HBox([self.export_path, self.export_btn]),
+            W.HBox([self.import_spec, self.import_btn]),
             self.status,
         ])
         self._updating = False
@@ -321,6 +327,14 @@ class Labeler:
     def _export(self) -> None:
         p = self.session.export(self.export_path.value)
         self._say(f"exported to {p}: train with `workbench train-detector --data coco:{p}`")
+
+    def _import(self) -> None:
+        spec = self.import_spec.value.strip()
+        if not spec:
+            self._say("type a label file or data set spec to import first", error=True)
+            return
+        n = self.session.import_labels(spec)
+        self._saved(f"imported labels into {n} frames (one undo step)")
 
     # ------------------------------------------------------------------ canvas events
     def _on_event(self, msg: dict[str, Any]) -> None:

@@ -112,7 +112,7 @@ class SimBase(Base):
         self.body.position = (x, y)
         self.body.angle = th
         self.shape = pymunk.Circle(self.body, r)
-        self.shape.friction = 0.5
+        self.shape.friction = 0.0  # the body slides along walls (no wedging on jambs)
         self.shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY, mask=STATIC_CATEGORY)
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.control.position = (x, y)

@@ -332,6 +332,7 @@ class _Navigate:
     """
 
     SPIN_RADPS = 1.0
+    FRONTIER_TIMEOUT_S = 60.0
 
     def __init__(self, run: _Loop, task: str, goal: str | None) -> None:
         from sim2d import navigation
@@ -360,6 +361,7 @@ class _Navigate:
         self.last_frontier_t = -1e9
         self.frontier_targets: list[np.ndarray] = []
         self.frontier_cells = np.zeros((0, 2))
+        self.target_t = 0.0
         self.retry_goal_t = -1e9
 
     def _goal_target(self) -> np.ndarray | None:
@@ -414,9 +416,10 @@ class _Navigate:
         """One exploration tick; None when no frontier is left."""
         nav = self.explorer
         frontier_ok = self.target is not None and self._still_frontier(self.target, t)
-        if (self.target is None or nav.status not in ("active", "recovering")
+        overdue = t - self.target_t > self.FRONTIER_TIMEOUT_S
+        if (self.target is None or nav.status not in ("active", "recovering") or overdue
                 or not frontier_ok or np.hypot(*(self.target - pose[:2])) < 0.5):
-            if self.target is not None and (nav.status in ("unreachable", "failed")
+            if self.target is not None and (nav.status in ("unreachable", "failed") or overdue
                                             or np.hypot(*(self.target - pose[:2])) < 0.5):
                 # given up, or visited: a frontier that stays one after a visit lies
                 # where the LIDAR cannot see (behind furniture, below range_min)
@@ -424,6 +427,7 @@ class _Navigate:
             self.target = self._pick_frontier(pose, t, towards)
             if self.target is None:
                 return None
+            self.target_t = t
             nav.set_goal(self.target)
         cmd = nav.step(pose, self.run.velocity(), self.run.slam.grid,
                        _scan_world_points(pose, scan), time_s=t)

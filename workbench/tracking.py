@@ -94,12 +94,16 @@ class TrackerOptions:
     max_level : int
         Number of pyramid levels above the image (0 = no pyramid). Default 3.
     fb_max_error_px : float
-        Largest forward-backward error of a kept point, pixels. Default 1.
+        Largest forward-backward error of a kept point, pixels. Default 2.
     ransac_reproj_px : float
         RANSAC inlier threshold of the similarity fit, pixels. Default 2.
     min_points : int
-        Fewest inlier points that still move a box; below it the box is
-        re-seeded. Default 5.
+        Fewest inlier points that still move a box (a similarity needs 2; one
+        more gives RANSAC a check); with fewer the track is lost. Default 3.
+    min_inlier_fraction : float
+        Fewest inliers, as a fraction of the points tracked into the frame,
+        that still move a box; fewer means the points agree only by chance (the
+        scene changed, the object left) and the track is lost. Default 0.25.
     reseed_fraction : float
         Re-seed the box in the current frame once fewer than this fraction of
         its seeded points survive. Default 0.5.
@@ -123,9 +127,10 @@ class TrackerOptions:
     fast_threshold: int = 10
     win_size_px: int = 21
     max_level: int = 3
-    fb_max_error_px: float = 1.0
+    fb_max_error_px: float = 2.0
     ransac_reproj_px: float = 2.0
-    min_points: int = 5
+    min_points: int = 3
+    min_inlier_fraction: float = 0.25
     reseed_fraction: float = 0.5
     max_scale_change: float = 1.5
     normalize: bool = True
@@ -138,6 +143,9 @@ class TrackerOptions:
             raise WorkbenchError(f"win_size_px must be >= 3, got {self.win_size_px}")
         if self.min_points < 2:
             raise WorkbenchError(f"min_points must be >= 2, got {self.min_points}")
+        if not 0.0 <= self.min_inlier_fraction <= 1.0:
+            raise WorkbenchError(
+                f"min_inlier_fraction must be in [0, 1], got {self.min_inlier_fraction}")
         if not 0.0 < self.reseed_fraction <= 1.0:
             raise WorkbenchError(
                 f"reseed_fraction must be in (0, 1], got {self.reseed_fraction}"
@@ -393,7 +401,7 @@ class PointTracker:
         M, n_in = _similarity(ref, cur, o.ransac_reproj_px)
         prev_box = self._box
         reseeded = False
-        if M is None or n_in < o.min_points:
+        if M is None or n_in < max(o.min_points, o.min_inlier_fraction * len(self._cur_pts)):
             self.lost = True
             self._prev = g
             return TrackStep(prev_box, True, n_in, cur)

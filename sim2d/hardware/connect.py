@@ -47,6 +47,7 @@ def connect(
     *,
     backend: str = "auto",
     emulator_fallback: bool = True,
+    scan: bool = True,
     options: DriverOptions | None = None,
 ) -> DynamixelBase:
     """Connect to the TurtleBot3, or to the emulator when none is attached.
@@ -63,6 +64,9 @@ def connect(
     emulator_fallback : bool
         With no port given and no robot found, use the emulator (and warn) instead of
         raising.
+    scan : bool
+        Probe the candidate ports when no port is named. ``False`` touches no serial
+        device at all (CI, notebooks under test): the emulator unless a port is named.
     options : DriverOptions, optional
         Limits, watchdog and timing of the base.
 
@@ -103,7 +107,7 @@ def connect(
         return base
 
     reasons: list[str] = []
-    for candidate in candidate_ports():
+    for candidate in candidate_ports() if scan else []:
         try:
             found = probe(candidate, baudrate=options.baudrate,
                           margin_ms=options.timeout_margin_ms)
@@ -117,7 +121,9 @@ def connect(
         base.connection_note = f"connected to the {found.backend} TurtleBot3 on {candidate}"
         return base
 
-    why = "; ".join(reasons) if reasons else "no serial port /dev/ttyACM* or /dev/ttyUSB*"
+    why = "; ".join(reasons) if reasons else (
+        "no serial port /dev/ttyACM* or /dev/ttyUSB*" if scan else f"scan=False and no {PORT_ENV}"
+    )
     if not emulator_fallback:
         raise NoPortError(f"no TurtleBot3 found ({why}); plug the robot in and power it, or "
                           f"set {PORT_ENV}")
@@ -130,7 +136,7 @@ def connect(
     note = (f"No TurtleBot3 found ({why}); using the Protocol 2.0 emulator ({name}) on "
             f"{emulator.port_name}. Nothing physical moves.")
     base.connection_note = note
-    _log.warning(note)
+    _log.info(note)
     warnings.warn(note, EmulatorFallbackWarning, stacklevel=2)
     return base
 

@@ -8,9 +8,10 @@ physical one (:class:`~sim2d.hardware.driver.DynamixelBase`, in real time): that
 point of the shared interface.
 
 Each leg is a proportional controller on the odometry: the speed falls off linearly over the
-last ``slow_down_m`` of a leg and the heading is held by ``k_heading``; a turn runs at
-``turn_radps`` until the remaining angle is below ``slow_down_rad``, then falls off linearly
-to ``min_turn_radps`` and stops at ``angle_tolerance_rad``.
+last ``slow_down_m`` of a leg, and never exceeds the speed from which the base can still stop
+on the target (``sqrt(2 a d)``); the heading is held by ``k_heading``. Turns use the same
+profile on the remaining angle, down to ``min_turn_radps``, and stop at
+``angle_tolerance_rad``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim2d.base import Base
+from sim2d.base import BURGER, Base
 from workbench.errors import WorkbenchError
 
 __all__ = ["SquareOptions", "DrillResult", "drive_square", "navigate_to", "plot_trajectory"]
@@ -52,6 +53,9 @@ class SquareOptions:
         When a leg / turn counts as done.
     k_heading : float
         Heading-hold gain on a leg, (rad/s) per rad.
+    decel_mps2, decel_radps2 : float
+        Deceleration the approach plans with (half the base's limit): the command never
+        exceeds ``sqrt(2 decel remaining)``, so the ramp-limited base stops on the target.
     timeout_s : float
         Give up (and stop) after this long.
     """
@@ -68,6 +72,8 @@ class SquareOptions:
     distance_tolerance_m: float = 0.003
     angle_tolerance_rad: float = 0.01
     k_heading: float = 2.0
+    decel_mps2: float = 0.5 * BURGER.max_linear_accel_mps2
+    decel_radps2: float = 0.5 * BURGER.max_angular_accel_radps2
     timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -181,7 +187,9 @@ def drive_square(
                     break
                 if rec.t > o.timeout_s:
                     return _end(base, rec, corners, False, "timeout on a leg")
-                v = min(o.speed_mps, max(o.min_speed_mps, o.speed_mps * remaining / o.slow_down_m))
+                v = min(o.speed_mps, o.speed_mps * remaining / o.slow_down_m,
+                        math.sqrt(2.0 * o.decel_mps2 * remaining))
+                v = max(o.min_speed_mps, v)
                 w = o.k_heading * _wrap(heading - th)
                 base.drive(v, w)
                 x, y, th = rec.wait(o.period_s)
@@ -195,8 +203,9 @@ def drive_square(
                     break
                 if rec.t > o.timeout_s:
                     return _end(base, rec, corners, False, "timeout on a turn")
-                mag = min(o.turn_radps, max(o.min_turn_radps, o.turn_radps * abs(err)
-                                            / o.slow_down_rad))
+                mag = min(o.turn_radps, o.turn_radps * abs(err) / o.slow_down_rad,
+                          math.sqrt(2.0 * o.decel_radps2 * abs(err)))
+                mag = max(o.min_turn_radps, mag)
                 base.drive(0.0, math.copysign(mag, err))
                 x, y, th = rec.wait(o.period_s)
             base.stop()

@@ -60,3 +60,25 @@ def test_show_missing_file_exits_2(tmp_path, capsys):
     rc, _, err = _run(["datasets", "show", f"coco:{tmp_path / 'no.json'}", "--out", "-"],
                       capsys)
     assert rc == 2 and "no.json: file not found" in err
+
+
+def test_convert_yolo_to_coco_keeps_boxes(tmp_path, capsys):
+    from workbench.datasets.coco import load_coco
+    from workbench.imageio import write_image
+
+    write_image(tmp_path / "y" / "images" / "a.png", np.zeros((20, 40, 3), np.uint8))
+    (tmp_path / "y" / "labels").mkdir()
+    (tmp_path / "y" / "labels" / "a.txt").write_text("0 0.5 0.5 0.5 0.5\n")
+    (tmp_path / "y" / "obj.names").write_text("door\n")
+    rc, out, _ = _run(["datasets", "convert", f"yolo:{tmp_path / 'y'}", str(tmp_path / "c"),
+                       "--format", "coco", "--image-format", "png", "--no-progress"], capsys)
+    assert rc == 0 and "wrote 1 images as coco" in out
+    b = load_coco(tmp_path / "c" / "annotations.json").annotation(0).boxes[0]
+    assert (b.label, b.xywh) == ("door", (10, 5, 20, 10))
+
+
+def test_convert_to_csv(tmp_path, capsys):
+    p = _dataset(tmp_path)
+    rc, _, _ = _run(["datasets", "convert", str(p), str(tmp_path / "b.csv"), "--format", "csv"],
+                    capsys)
+    assert rc == 0 and (tmp_path / "b.csv").read_text().count("\n") == 4  # header + 3 boxes

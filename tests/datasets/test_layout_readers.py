@@ -232,3 +232,29 @@ def test_folder_lists_images_recursively(tmp_path):
 def test_folder_without_images_is_an_error(tmp_path):
     with pytest.raises(WorkbenchError, match="no image files"):
         load_folder(tmp_path)
+
+
+def test_real_york_urban_directions_point_where_the_image_edges_converge(shared_data):
+    """The y-up -> y-down conversion: long edges must aim at one of the three VPs."""
+    import cv2
+
+    from workbench.imageio import read_image
+
+    ds = load_yorkurban(shared_data("yorkurban"))
+    for i in (0, 10, 30):
+        a = ds.annotation(i)
+        gray = cv2.cvtColor(read_image(ds.paths[i]), cv2.COLOR_RGB2GRAY)
+        edges = cv2.Canny(cv2.GaussianBlur(gray, (5, 5), 1.5), 50, 150)
+        segs = cv2.HoughLinesP(edges, 1, np.pi / 360, 40, minLineLength=40, maxLineGap=2)
+        segs = segs.reshape(-1, 4).astype(float)
+        f, (px, py) = a.layout.focal, a.extra["pp"]
+        vps = (np.array([[f, 0, px], [0, f, py], [0, 0, 1]]) @ a.layout.vp.T).T
+        mid = (segs[:, :2] + segs[:, 2:]) / 2
+        d = segs[:, 2:] - segs[:, :2]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        best = np.full(len(segs), 90.0)
+        for v in vps:
+            u = v[None, :2] - mid * v[2]
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            best = np.minimum(best, np.degrees(np.arccos(np.clip(np.abs((u * d).sum(1)), 0, 1))))
+        assert (best < 2).mean() > 0.7, f"{a.file_name}: VP convention off"

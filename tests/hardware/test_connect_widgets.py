@@ -79,6 +79,19 @@ def test_candidate_ports_glob(tmp_path):
     assert [p.rsplit("/", 1)[1] for p in got] == ["ttyACM0", "ttyACM1", "ttyUSB0"]
 
 
+def test_scan_false_touches_no_port(monkeypatch):
+    monkeypatch.delenv("TURTLEBOT3_PORT", raising=False)
+
+    def forbidden(*a, **k):
+        raise AssertionError("a port was probed")
+
+    monkeypatch.setattr(connect_module, "probe", forbidden)
+    monkeypatch.setattr(connect_module, "candidate_ports", lambda: ["/dev/ttyACM0"])
+    with pytest.warns(EmulatorFallbackWarning, match="scan=False"):
+        base = connect(scan=False)
+    base.close()
+
+
 def test_bad_backend_name():
     with pytest.raises(ValueError, match="backend"):
         connect(backend="waffle")

@@ -8,7 +8,8 @@ import pytest
 from sim2d.hardware.drills import SquareOptions, drive_square, navigate_to, plot_trajectory
 from workbench.errors import WorkbenchError
 
-QUICK = SquareOptions(side_m=0.1, speed_mps=0.2, turn_radps=2.5, slow_down_rad=0.6)
+QUICK = SquareOptions(side_m=0.1, speed_mps=0.2, turn_radps=2.5, slow_down_m=0.03,
+                      slow_down_rad=0.3, period_s=0.02)
 
 
 def _check_square(result, side):
@@ -22,19 +23,26 @@ def _check_square(result, side):
     assert abs(np.angle(np.exp(1j * result.final_pose[2]))) < 0.02
 
 
-def test_square_on_the_emulated_robot(rig):
-    kind, emu, base = rig
-    _check_square(drive_square(base, options=QUICK), 0.1)
+def test_square_on_the_emulated_stock_robot(hw):
+    emu, base = hw.make("opencr")  # both backends' odometry is tested in test_driver.py
+    try:
+        _check_square(drive_square(base, options=QUICK), 0.1)
+    finally:
+        base.close()
+        emu.stop()
 
 
-def test_square_on_the_simulated_base_with_the_same_code():
+def _sim_base():
     sim = pytest.importorskip("sim2d.robot")
     from sim2d.world import World
     from workbench.scene.plan import FloorPlan
 
-    base = sim.SimBase(World(FloorPlan.box_room(3.0, 3.0)), (1.5, 1.5, 0.0),
+    return sim.SimBase(World(FloorPlan.box_room(3.0, 3.0)), (1.5, 1.5, 0.0),
                        noise=sim.OdometryNoise(0.0, 0.0))
-    _check_square(drive_square(base, options=QUICK), 0.1)  # stepped with base.advance
+
+
+def test_square_on_the_simulated_base_with_the_same_code():
+    _check_square(drive_square(_sim_base(), options=QUICK), 0.1)  # stepped with advance()
 
 
 def test_navigator_goal_on_the_emulated_robot(hw):
@@ -49,12 +57,11 @@ def test_navigator_goal_on_the_emulated_robot(hw):
         emu.stop()
 
 
-def test_plot_trajectory_draws_the_path(rig):
+def test_plot_trajectory_draws_the_path():
     import matplotlib
 
     matplotlib.use("Agg")
-    kind, emu, base = rig
-    result = drive_square(base, options=QUICK)
+    result = drive_square(_sim_base(), options=QUICK)
     ax = plot_trajectory(result)
     assert len(ax.lines[0].get_xdata()) == len(result.trajectory)
 

@@ -243,6 +243,10 @@ def test_device_side_watchdog_stops_motors_when_the_host_goes_quiet(hw):
         base._halt_loop()  # the host process hangs: nothing more on the bus
         assert hw.wait_until(lambda: emu.device(1).get("goal_velocity") == 0, 1.0)
         assert emu.device(1).watchdog_tripped
+        base._start_loop()  # the host wakes up: the driver re-arms the motors and goes on
+        hw.drive_for(base, 0.1, 0.0, 0.3)
+        assert base.device_watchdog_trips == 1 and not emu.device(1).watchdog_tripped
+        assert emu.device(1).get("goal_velocity") > 0
     finally:
         base.close()
         emu.stop()

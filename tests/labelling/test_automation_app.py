@@ -256,6 +256,20 @@ def test_tags_flags_and_user_classes(app):
     assert "lab" in app.tags.allowed_tags
 
 
+def test_import_button_adds_labels_of_another_file(app, tmp_path):
+    from workbench.annotation import Annotation, Box
+    from workbench.datasets import write_coco
+    other = tmp_path / "other.json"
+    write_coco([Annotation("frame_000002.png", 160, 120, boxes=[Box(1, 2, 30, 40, "door")])],
+               other)
+    app.import_btn.click()
+    assert "type a label file" in app.status.value
+    app.import_spec.value = f"coco:{other}"
+    app.import_btn.click()
+    assert "imported labels into 1 frames" in app.status.value
+    assert app.session.boxes(2)[0].xywh == (1, 2, 30, 40)
+
+
 def test_skipped_files_are_listed_in_the_status(tmp_path):
     from workbench.imageio import write_image
     d = tmp_path / "imgs"

@@ -226,6 +226,9 @@ def test_label_boxes_and_polygon_in_jupyterlab_and_survive_a_killed_kernel(lab):
             page.mouse.move(*at(150, 120), steps=4)
             page.mouse.up()
             _wait_for(lambda: len(_read(labels)["annotations"]) == 3, what="box on frame 1")
+            # the shortcuts went to the canvas, not to JupyterLab's notebook commands
+            assert page.locator(".jp-Notebook .jp-Cell").count() == 1
+            assert page.locator(".jp-Notebook .jp-CodeCell").count() == 1
             pid = int((root / "kernel.pid").read_text())
             os.kill(pid, signal.SIGKILL)
         except Exception as e:

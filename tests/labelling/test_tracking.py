@@ -156,3 +156,23 @@ def test_bad_options_are_refused():
 def test_non_uint8_frames_are_refused():
     with pytest.raises(WorkbenchError, match="uint8"):
         detect_points(np.zeros((10, 10), np.float32), (0, 0, 5, 5))
+
+
+def test_doors_of_a_synthetic_corridor_walk_are_followed():
+    from workbench.datasets import load
+
+    ds = load("synth:corridor?n=6&seed=0&width=320&height=240&step_m=0.05"
+              "&frames_per_sequence=6")
+    frames = [ds.image(i) for i in range(6)]
+    anns = [ds.annotation(i) for i in range(6)]
+    first = [b for b in anns[0].boxes if not b.partial and b.w * b.h >= 200]
+    assert first, "the walk should start with a fully visible door"
+    out = propagate_boxes(frames, first, detector="fast")
+    ious = []
+    for t in range(1, 6):
+        truth = {b.extra["instance_id"]: b for b in anns[t].boxes}
+        for k, b in enumerate(first):
+            if b.extra["instance_id"] in truth:
+                assert not out[t][k].extra.get("lost")
+                ious.append(box_iou(out[t][k], truth[b.extra["instance_id"]]))
+    assert np.mean(ious) > 0.6, ious

@@ -56,3 +56,10 @@ def test_evaluate_boxes_bad_prediction_file_exits_2(tmp_path, capsys):
                       capsys)
     assert rc == 2 and "bad.json: detection [0] lacks required key(s)" in err
     assert "Traceback" not in err
+
+
+def test_evaluate_boxes_unknown_class_suggests(tmp_path, capsys):
+    g, d = _files(tmp_path)
+    rc, _, err = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--classes", "dor"],
+                      capsys)
+    assert rc == 2 and "did you mean 'door'" in err

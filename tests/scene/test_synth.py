@@ -58,6 +58,18 @@ def test_doors_visibility_full_and_partial_select_the_aimed_door():
         assert not any(b.ignore for b in part.annotation(i).boxes)
 
 
+def test_partial_doors_include_occluded_ones_not_only_truncated():
+    ds = load("doors", n=10, seed=0, visibility="partial", width=160, height=120)
+    truncated = []
+    for i in range(10):
+        a = ds.annotation(i)
+        t = a.extra["target"]
+        box = next(b for b in a.boxes if b.label == "door" and b.extra["index"] == t["index"])
+        assert t["accepted"] and box.partial
+        truncated.append(box.extra["truncated"])
+    assert any(truncated) and not all(truncated)
+
+
 def test_plates_signs_crop_gives_square_crops_around_the_target():
     ds = load("plates-signs", n=2, seed=1, crop=64, width=160, height=120)
     s = ds[0]

@@ -119,3 +119,17 @@ def test_se2_inverse_composes_to_identity():
     a = np.array([1.0, -2.0, 2.5])
     np.testing.assert_allclose(compose(a, inverse(a)), 0.0, atol=1e-12)
     assert wrap_angle(3 * np.pi) == pytest.approx(np.pi)
+
+
+def test_teleop_keys_follow_the_turtlebot3_teleop_key_map():
+    from sim2d.teleop import TeleopWidget
+
+    base = SimBase(room(), (2.0, 2.0, 0.0), noise=EXACT)
+    tw = TeleopWidget(base)
+    for k in ["w"] * 30 + ["a", "a", "ArrowLeft"]:
+        tw._on_msg(tw, {"type": "key", "key": k}, [])
+    assert tw.v == pytest.approx(BURGER.max_linear_mps)  # clamped at 0.22
+    assert tw.w == pytest.approx(0.3)
+    assert base._cmd == (tw.v, tw.w)
+    tw._on_msg(tw, {"type": "key", "key": " "}, [])
+    assert (tw.v, tw.w) == (0.0, 0.0) and base._cmd == (0.0, 0.0)

@@ -79,7 +79,6 @@ def test_half_mapped_room_has_iou_about_one_half():
 
 def test_map_in_a_rotated_frame_is_compared_in_the_world():
     truth = _truth()
-    p = np.where(truth.occupied, 0.95, 0.5)
     # the same map expressed in a frame at (1, 0.5, 90 deg): cell centres move
     frame = np.array([1.0, 0.5, np.pi / 2])
     rows, cols = np.nonzero(truth.occupied)

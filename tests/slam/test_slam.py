@@ -14,11 +14,10 @@ def _obs(pose, xy, text, kind="plate"):
                                text=text)
 
 
-@pytest.fixture(scope="module")
-def loop_run():
+def _loop(options=None):
     world, gt = loop_world(), loop_path(laps=1.15)
     odom = noisy_odometry(gt, rng=1)
-    slam = Slam()
+    slam = Slam(options)
     exit_xy = np.array([0.05, 1.0])  # a plate on the outer wall near the start
     n_lap = len(loop_path(laps=1.0))
     for k in range(len(gt)):
@@ -27,6 +26,19 @@ def loop_run():
             lms = [_obs(gt[k], exit_xy, "EXIT")]
         slam.update(odom[k], raycast(gt[k], world, sigma_m=0.01, rng=k), lms)
     return gt, odom, slam
+
+
+@pytest.fixture(scope="module")
+def loop_run():
+    return _loop()
+
+
+def test_landmark_alone_closes_the_loop_when_scan_closures_are_off():
+    gt, odom, slam = _loop(SlamOptions(loop_search_radius_m=1e-6))
+    lm = [c for c in slam.loop_closures if c.source == "landmark"]
+    assert [c.accepted for c in lm] == [True]
+    assert not any(c.source == "scan" for c in slam.loop_closures)
+    assert ate(gt, slam.trajectory()).rmse_m * 3 < ate(gt, odom).rmse_m
 
 
 def test_slam_beats_odometry_threefold_on_a_corridor_loop(loop_run):

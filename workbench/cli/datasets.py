@@ -24,6 +24,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--columns", type=int, default=4, help="tiles per row (default 4)")
     show.add_argument("--json", action="store_true", help="print the counts as JSON")
     show.set_defaults(func=run_show)
+    conv = dsub.add_parser(
+        "convert", help="write a data set in another format (coco, yolo, csv, lsun)")
+    conv.add_argument("spec", metavar="SPEC", help="data set spec to read")
+    conv.add_argument("out", metavar="OUT",
+                      help="output folder (coco: OUT/images + OUT/annotations.json; yolo: "
+                           "OUT/images, OUT/labels, OUT/obj.names) or file (csv, lsun json)")
+    conv.add_argument("--format", choices=("coco", "yolo", "csv", "lsun"), default="coco",
+                      help="output format (default %(default)s)")
+    conv.add_argument("--image-format", choices=("jpg", "png"), default="jpg",
+                      help="image files for coco/yolo (default %(default)s)")
+    conv.add_argument("--no-progress", action="store_true")
+    conv.set_defaults(func=run_convert)
     p.set_defaults(func=lambda args: p.print_help() or 2)
 
 
@@ -51,4 +63,29 @@ def run_show(args: argparse.Namespace) -> int:
         print("\n".join(summary.lines()))
         if sheet_path is not None:
             print(f"contact sheet  {sheet_path}")
+    return 0
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    from workbench.datasets.spec import load
+
+    ds = load(args.spec)
+    progress = not args.no_progress
+    if args.format == "coco":
+        from workbench.datasets.coco import save_dataset
+
+        path = save_dataset(ds, args.out, image_format=args.image_format, progress=progress)
+    elif args.format == "yolo":
+        from workbench.datasets.yolo import write_yolo
+
+        path = write_yolo(ds, args.out, image_format=args.image_format, progress=progress)
+    elif args.format == "csv":
+        from workbench.datasets.csv_boxes import write_csv_boxes
+
+        path = write_csv_boxes(ds.annotations(), args.out)
+    else:
+        from workbench.datasets.lsun import write_lsun_json
+
+        path = write_lsun_json(ds.annotations(), args.out)
+    print(f"wrote {len(ds)} images as {args.format}: {path}")
     return 0

@@ -44,6 +44,19 @@ def run(args: argparse.Namespace) -> int:
     preds = load_detections(args.pred, ground_truth=gt_ds)
     classes = None if args.classes is None else [c.strip() for c in args.classes.split(",")
                                                  if c.strip()]
+    if classes is not None:
+        import difflib
+
+        from workbench.errors import WorkbenchError
+
+        known = sorted({b.label for bs in gt_boxes for b in bs}
+                       | {b.label for bs in preds for b in bs})
+        for c in classes:
+            if c not in known:
+                hint = difflib.get_close_matches(c, known, n=1)
+                did = f"; did you mean {hint[0]!r}?" if hint else ""
+                raise WorkbenchError(f"--classes: {c!r} is in neither the ground truth nor "
+                                     f"the detections (they have {known}){did}")
     evals = evaluate_detections(preds, gt_boxes, iou=args.iou, classes=classes)
     if args.plots:
         from workbench.viz import plot_miss_rate, plot_precision_recall

@@ -14,10 +14,11 @@ where the files say otherwise):
 ``labels``
     ``(H, W)`` visible support regions. The ReadMe gives the ``gtPolyg`` order,
     but the files use **1 middle wall, 2 left wall, 3 right wall, 4 floor,
-    5 ceiling**, 6 object, 7 unlabelled: over the 209 training files the floor
-    polygon's pixels are mostly 4 (or 6 under furniture), the middle wall's 1
-    and the left wall's 2 in every file (checked by the tests when the data is
-    present).
+    5 ceiling**, 6 object, 7 unlabelled: in every third of the 209 training files
+    (70 checked) the floor polygon's pixels are mostly 4 (or 6 under furniture),
+    the middle wall's 1 and the left wall's 2; after this mapping the label map
+    agrees with ``fields`` wherever both name a face (a test checks it on the
+    real data when present).
 
 The reader maps both to :data:`~workbench.annotation.FACE_CODES`
 (1 floor, 2 left, 3 middle, 4 right, 5 ceiling, 6 object, 0 unlabelled) and

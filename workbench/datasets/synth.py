@@ -14,8 +14,8 @@ Presets (:data:`PRESETS`):
 ``doors``
     Door scenes in corridors and rooms, the camera aimed at one door. ``visibility``
     = ``full`` (the aimed door is fully visible; other doors that are partial are
-    marked ``ignore``), ``partial`` (the aimed door is truncated by the border or
-    occluded) or ``any``.
+    marked ``ignore``), ``partial`` (the aimed door is truncated by the border, or in
+    40 % of the scenes occluded by a box placed in front of it) or ``any``.
 ``plates-signs``
     Text plates and signs in corridors, the camera aimed at one of them; with
     ``crop=250`` each sample is a 250 x 250 crop around the aimed object (like the
@@ -51,7 +51,7 @@ from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.scene._generators import look_at_yaw, random_corridor, random_room
 from workbench.scene.camera import MICHIGAN_HEIGHT_M, Camera
-from workbench.scene.plan import FloorPlan, TextPlate
+from workbench.scene.plan import Clutter, FloorPlan, TextPlate
 from workbench.scene.render import Renderer, Rendering, RenderOptions, check_camera
 
 __all__ = ["PRESETS", "CLASSES", "PRESET_OPTIONS", "SynthDataset", "load"]
@@ -68,6 +68,7 @@ PRESET_OPTIONS: dict[str, dict[str, Any]] = {
 _COMMON = {"realism": "full"}
 _VISIBILITY = ("full", "partial", "any")
 _TRIES = 25
+_OCCLUDER_PROB = 0.4
 
 
 def _suggest(name: str, known) -> str:
@@ -315,13 +316,19 @@ class SynthDataset(Dataset):
         if not targets:  # a plan without the object kind: hang a plate on wall 0
             plan.plates.append(TextPlate(0, plan.walls[0].length_m / 2, "Room 1"))
             targets = plan.plates
+        partial = accept is _want_partial
+        aim_at = None
+        if partial and kind == "door" and rng.random() < _OCCLUDER_PROB:
+            # a furniture box in front of one door, so that it is occluded, not only cut
+            aim_at = targets[int(rng.integers(len(targets)))]
+            plan.clutter.append(_occluder(plan, aim_at, rng))
         seeds = rng.integers(2**63, size=2)
         renderer = Renderer(plan, rng=int(seeds[0]), options=self._render_opts)
         best = None
         for _try in range(_TRIES):
-            t = targets[int(rng.integers(len(targets)))]
+            t = aim_at if aim_at is not None else targets[int(rng.integers(len(targets)))]
             cam = _aim(plan, t, rng, self.width, self.height, kind,
-                       partial=accept.__name__ == "_want_partial")
+                       partial=partial and aim_at is None)
             if cam is None:
                 continue
             out = renderer.render(cam, shade=False, layout=False)
@@ -374,6 +381,20 @@ def _want_partial(box) -> bool:
 
 def _want_any(box) -> bool:
     return True
+
+
+def _occluder(plan: FloorPlan, door, rng: np.random.Generator) -> Clutter:
+    """A box standing 0.5-1.0 m in front of ``door``, shifted sideways by up to 0.4 m."""
+    w = plan.walls[door.wall]
+    s = 1 if door.side >= 0 else -1
+    c = (w.point_at(door.offset_m) + s * w.normal * float(rng.uniform(0.5, 1.0))
+         + w.direction * float(rng.uniform(-0.4, 0.4)))
+    yaw = math.atan2(w.direction[1], w.direction[0])
+    size = (float(rng.uniform(0.4, 0.9)), float(rng.uniform(0.35, 0.6)),
+            float(rng.uniform(0.8, 1.5)))
+    mat, color = [("wood", (120, 85, 55)), ("metal", (150, 155, 160)),
+                  ("paint", (60, 60, 65)), ("carpet", (80, 90, 120))][int(rng.integers(4))]
+    return Clutter((float(c[0]), float(c[1])), size, yaw, material=mat, color=color)
 
 
 def _camera_dict(cam: Camera) -> dict[str, Any]:

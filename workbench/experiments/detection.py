@@ -17,7 +17,7 @@ import numpy as np
 from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset, ListDataset
 
-__all__ = ["train_and_evaluate", "evaluate_detector_on", "summarise_eval", "relabel"]
+__all__ = ["acf_options", "train_and_evaluate", "evaluate_detector_on", "summarise_eval", "relabel"]
 
 #: Points kept of each curve in a cached result (enough to plot, small to store).
 CURVE_POINTS = 101
@@ -50,6 +50,14 @@ def summarise_eval(ev: Any) -> dict[str, Any]:
 def relabel(dataset: Dataset, annotations: Sequence[Annotation], name: str) -> Dataset:
     """The same images with other annotations (e.g. labels propagated by a tracker)."""
     return ListDataset(list(annotations), dataset.image, name=name)
+
+
+def acf_options(overrides: dict[str, Any] | None) -> Any:
+    """:class:`workbench.acf.AcfOptions` with JSON overrides (lists back to tuples)."""
+    from workbench.acf import AcfOptions
+
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in (overrides or {}).items()}
+    return AcfOptions(**kw)
 
 
 def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str], *,
@@ -108,7 +116,7 @@ def train_and_evaluate(
     train_indices, test_indices : list of int, optional
         Subsets (cross-validation folds).
     """
-    from workbench.acf import AcfOptions, train_detector
+    from workbench.acf import train_detector
     from workbench.datasets import load
 
     train_ds, test_ds = load(train), load(test)
@@ -116,7 +124,7 @@ def train_and_evaluate(
         train_ds = train_ds.subset(train_indices)
     if test_indices is not None:
         test_ds = test_ds.subset(test_indices)
-    options = AcfOptions(**(acf or {}))
+    options = acf_options(acf)
     t0 = time.perf_counter()
     detector = train_detector(train_ds, classes=classes, options=options, prior=prior,
                               progress=False, rng=seed)

@@ -95,9 +95,9 @@ def propagate_train_and_evaluate(
         One of :data:`DETECTORS`, or ``"exact"`` to train on the exact labels (the
         reference row: what perfect propagation would give).
     """
-    from workbench.acf import AcfOptions, train_detector
+    from workbench.acf import train_detector
     from workbench.datasets import load
-    from workbench.experiments.detection import evaluate_detector_on, relabel
+    from workbench.experiments.detection import acf_options, evaluate_detector_on, relabel
     from workbench.tracking import propagate_boxes
 
     ds = load(sequences)
@@ -117,7 +117,7 @@ def propagate_train_and_evaluate(
             others = [b for b in anns[i].boxes if b.label not in classes]
             new_anns[i] = replace(anns[i], boxes=others + list(boxes))
     train_ds = relabel(ds, new_anns, name=f"{sequences}+{detector}")
-    detector_model = train_detector(train_ds, classes=classes, options=AcfOptions(**(acf or {})),
+    detector_model = train_detector(train_ds, classes=classes, options=acf_options(acf),
                                     prior="raw", progress=False, rng=seed)
     result = evaluate_detector_on(detector_model, load(test), classes, keep_samples=2)
     n = max(len(q["iou_per_frame"]) for q in quality) if quality else 0

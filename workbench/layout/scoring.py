@@ -261,7 +261,8 @@ def train_scorer(features: list, losses: list, *, c: float = 1.0, epochs: int = 
     gen = np.random.default_rng(rng)
     allf = np.concatenate(features, 0).astype(np.float64)
     mean = allf.mean(0)
-    std = allf.std(0) + 1e-6
+    # a floor on the scale: a feature nearly constant in training must not explode at test
+    std = np.maximum(allf.std(0), 0.02)
     feats = [((f - mean) / std).astype(np.float64) for f in features]
     d = allf.shape[1]
     w = gen.normal(scale=1e-3, size=d)

@@ -162,6 +162,8 @@ def match_image(detections: Sequence[Box], ground_truth: Sequence[Box], *,
     >>> match_image(dt, gt).status.tolist()
     [0, 1]
     """
+    if not 0 < iou <= 1:
+        raise WorkbenchError(f"`iou` must be in (0, 1], got {iou}")
     scores = np.array([_score(d) for d in detections], float)
     order = np.argsort(-scores, kind="stable")
     status = np.zeros(len(detections), int)

@@ -18,8 +18,10 @@ from numba import njit
 
 __all__ = ["quad_bboxes", "raycast", "lightmaps", "shade", "visibility"]
 
-# fast-math without the no-NaN / no-inf assumptions (the depth buffer starts at inf)
-_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# IEEE arithmetic (no fast-math): contraction to FMA or reassociation would make the
+# bytes of an image depend on the CPU, and the same seed must give the same bytes;
+# measured cost on the house benchmark: within noise
+_FM = False
 
 
 @njit(cache=True, fastmath=_FM)

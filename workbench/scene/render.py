@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -189,7 +189,6 @@ class Rendering:
     layout: LayoutAnnotation
     boxes: list[Box]
     camera: Camera
-    info: dict = field(default_factory=dict)
 
     def annotation(self, file_name: str = "render.png", *, dense: bool = True,
                    tags: list[str] | None = None, extra: dict | None = None) -> Annotation:
