@@ -6,8 +6,10 @@ For each camera frame (thesis 6.4.3):
    ``(x, y, w, h)`` with a class and a score;
 2. the bearing of a box is the bearing of its centre column through the pinhole
    model, ``atan2(cx - u, fx)`` (counter-clockwise, 0 ahead);
-3. its range is the median LIDAR range of the beams within +-``beam_window`` of that
-   bearing (the LDS-01 and the camera look the same way from nearly the same point);
+3. its range comes from the LIDAR beams spanning the box (+-``beam_window``): their
+   median when most of them return, else the nearest return (an open door lets the
+   centre beams through; its jambs still give the wall's distance). The LDS-01 and
+   the camera look the same way from nearly the same point;
 4. its identity is the plate's text read by Tesseract (through ``pytesseract``,
    when installed), otherwise an appearance descriptor of the box: a normalised
    8 x 4 grey thumbnail and a 12-bin hue histogram, compared by cosine similarity.
@@ -207,13 +209,19 @@ class LandmarkCamera:
             if kind is None:
                 continue
             bearing = float(bearing_of_column(b.x + b.w / 2, self.cx, self.fx))
-            k = int(round((bearing - scan.angle_min) / scan.angle_increment))
-            idx = np.arange(k - self.options.beam_window, k + self.options.beam_window + 1) % n
+            # beams across the box (+- beam_window): an open door lets the centre beams
+            # through, its jambs still return the wall's distance
+            left = float(bearing_of_column(b.x, self.cx, self.fx))
+            right = float(bearing_of_column(b.x + b.w, self.cx, self.fx))
+            k0 = int(np.floor((right - scan.angle_min) / scan.angle_increment))
+            k1 = int(np.ceil((left - scan.angle_min) / scan.angle_increment))
+            w = self.options.beam_window
+            idx = np.arange(k0 - w, k1 + w + 1) % n
             r = scan.ranges[idx]
             r = r[np.isfinite(r)]
             if not len(r):
                 continue
-            rng = float(np.median(r))
+            rng = float(np.median(r)) if len(r) * 2 > len(idx) else float(np.min(r))
             if rng > self.options.max_range_m:
                 continue
             text = None

@@ -343,8 +343,13 @@ class _Navigate:
         self.goal = goal
         self.goal_kind, self.goal_value = parse_goal(goal) if goal is not None else ("", None)
         o = run.options
+        # the DWA runs at the scan rate; a coarser window (11 x 21 samples instead of
+        # 20 x 40) and a shorter look-ahead keep it fast and close to the path in doors
+        dwa = navigation.DWAOptions(controller_frequency_hz=o.lidar.rate_hz, vx_samples=11,
+                                    vth_samples=21, lookahead_m=0.5, xy_goal_tolerance_m=0.05)
         nav_opts = navigation.NavigatorOptions(goal_tolerance_m=o.goal_tolerance_m,
-                                               landmark_standoff_m=o.landmark_standoff_m)
+                                               landmark_standoff_m=o.landmark_standoff_m,
+                                               dwa=dwa)
         self.explorer = navigation.Navigator(
             replace(nav_opts, plan=navigation.PlanOptions(goal_tolerance_m=0.4)))
         self.driver = navigation.Navigator(

@@ -589,8 +589,12 @@ class DynamixelBase(Base):
     def _loop(self) -> None:
         period = self.options.control_period_s
         last = time.monotonic()
-        while not self._stop_loop.wait(period):
+        deadline = last + period
+        while not self._stop_loop.wait(max(0.0, deadline - time.monotonic())):
             now = time.monotonic()
+            deadline += period  # fixed rate; after a stall, restart from now (no burst)
+            if deadline < now:
+                deadline = now + period
             # a stalled cycle (busy host) must not turn into one big velocity step
             dt, last = min(now - last, 2.0 * period), now
             if self._lost is not None:

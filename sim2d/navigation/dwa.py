@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from sim2d.navigation.costmap import inflation_cost
@@ -191,15 +192,7 @@ class DWAPlanner:
         y = np.where(small[:, None], pose[1] + V[:, None] * t * np.sin(pose[2]),
                      pose[1] - V[:, None] / Wsafe * (np.cos(th) - np.cos(pose[2])))
         radius = o.robot_radius_m + o.safety_margin_m
-        if len(obs):
-            tree = cKDTree(obs)
-            clear, _ = tree.query(np.stack([x.ravel(), y.ravel()], axis=1),
-                                  distance_upper_bound=1.0)
-            clear = np.minimum(clear, 1.0).reshape(x.shape)
-            # Only the part of the rollout the robot would drive before it could stop.
-            min_clear = clear.min(axis=1)
-        else:
-            min_clear = np.full(len(V), 1.0)
+        min_clear = _clearance(x, y, obs, reach_m=1.0)
         valid = min_clear > radius
         # Local goal: the farthest path point within the lookahead of the nearest one.
         d_path = np.hypot(*(path - pose[:2]).T)
@@ -228,6 +221,34 @@ class DWAPlanner:
         k = int(np.argmin(cost))
         traj = np.stack([x[k], y[k], th[k]], axis=1)
         return DWAResult(float(V[k]), float(W[k]), True, int(valid.sum()), float(cost[k]), traj)
+
+
+def _clearance(x: np.ndarray, y: np.ndarray, obs: np.ndarray, *, reach_m: float,
+               cell_m: float = 0.02) -> np.ndarray:
+    """Smallest distance of each rollout (rows of ``x``, ``y``) to the obstacle points.
+
+    Obstacles within ``reach_m`` of the rollouts' bounding box are rasterised on a
+    local ``cell_m`` grid and a Euclidean distance transform is read at every
+    rollout point: O(1) per point instead of a KD-tree query. The value is made
+    conservative by the rasterisation error (half a cell diagonal) and capped at
+    ``reach_m``.
+    """
+    if len(obs) == 0:
+        return np.full(x.shape[0], reach_m)
+    lo = np.array([x.min(), y.min()]) - reach_m
+    hi = np.array([x.max(), y.max()]) + reach_m
+    near = obs[np.all((obs >= lo) & (obs <= hi), axis=1)]
+    if len(near) == 0:
+        return np.full(x.shape[0], reach_m)
+    shape = np.ceil((hi - lo) / cell_m).astype(int) + 1
+    occ = np.zeros((shape[1], shape[0]), dtype=bool)
+    ij = np.floor((near - lo) / cell_m).astype(int)
+    occ[ij[:, 1], ij[:, 0]] = True
+    d = ndimage.distance_transform_edt(~occ) * cell_m
+    ci = np.floor((x - lo[0]) / cell_m).astype(int)
+    ri = np.floor((y - lo[1]) / cell_m).astype(int)
+    clear = d[ri, ci] - cell_m * np.sqrt(2.0)
+    return np.minimum(clear.min(axis=1), reach_m)
 
 
 def _densify(path: np.ndarray, step: float) -> np.ndarray:

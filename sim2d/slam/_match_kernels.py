@@ -85,66 +85,71 @@ def icp_refine(
     oy: float,
     res: float,
     pts: np.ndarray,
+    normals: np.ndarray,
     pose: np.ndarray,
     iterations: int,
     huber: float,
     outlier: float,
 ) -> np.ndarray:  # pragma: no cover - compiled
-    """Point-to-point ICP with Huber weights; correspondences from ``nearest_xy``."""
+    """Point-to-line ICP by Gauss-Newton with Huber weights.
+
+    Residual of point ``k``: ``n_k . (p_k - q_k)``, with ``p_k`` the scan point in
+    the map, ``q_k`` the mean return of the nearest occupied cell (read from
+    ``nearest_xy``) and ``n_k`` the scan's surface normal there (zero = unused).
+    Motion along a wall leaves the residual unchanged, so the end of a mapped
+    wall does not pull the scan back (no drag in corridors).
+    """
     n_rows, n_cols = nearest_xy.shape[0], nearest_xy.shape[1]
     x0, y0, t0 = pose[0], pose[1], pose[2]
     n = pts.shape[0]
-    px = np.empty(n)
-    py = np.empty(n)
-    qx = np.empty(n)
-    qy = np.empty(n)
-    w = np.empty(n)
     for _ in range(iterations):
         c, s = np.cos(t0), np.sin(t0)
-        sw = 0.0
+        H = np.zeros((3, 3))
+        g = np.zeros(3)
+        used = 0
         for k in range(n):
-            px[k] = x0 + c * pts[k, 0] - s * pts[k, 1]
-            py[k] = y0 + s * pts[k, 0] + c * pts[k, 1]
-            i = int(np.floor((py[k] - oy) / res))
-            j = int(np.floor((px[k] - ox) / res))
-            w[k] = 0.0
-            if 0 <= i < n_rows and 0 <= j < n_cols:
-                qx[k] = nearest_xy[i, j, 0]
-                qy[k] = nearest_xy[i, j, 1]
-                e = np.hypot(px[k] - qx[k], py[k] - qy[k])
-                if e < outlier:
-                    w[k] = 1.0 if e <= huber else huber / e
-            sw += w[k]
-        if sw <= 0.0:
+            if normals[k, 0] == 0.0 and normals[k, 1] == 0.0:
+                continue
+            px = x0 + c * pts[k, 0] - s * pts[k, 1]
+            py = y0 + s * pts[k, 0] + c * pts[k, 1]
+            i = int(np.floor((py - oy) / res))
+            j = int(np.floor((px - ox) / res))
+            if i < 0 or i >= n_rows or j < 0 or j >= n_cols:
+                continue
+            qx = nearest_xy[i, j, 0]
+            qy = nearest_xy[i, j, 1]
+            if not (np.isfinite(qx) and np.isfinite(qy)):
+                continue
+            if np.hypot(px - qx, py - qy) >= outlier:
+                continue
+            nx = c * normals[k, 0] - s * normals[k, 1]
+            ny = s * normals[k, 0] + c * normals[k, 1]
+            r = nx * (px - qx) + ny * (py - qy)
+            w = 1.0 if abs(r) <= huber else huber / abs(r)
+            # d p / d theta = (-s sx - c sy, c sx - s sy); n rotates too, but the
+            # usual point-to-plane linearisation keeps n fixed.
+            j0, j1 = nx, ny
+            j2 = nx * (-s * pts[k, 0] - c * pts[k, 1]) + ny * (c * pts[k, 0] - s * pts[k, 1])
+            J = (j0, j1, j2)
+            for a in range(3):
+                g[a] += w * J[a] * r
+                for b in range(3):
+                    H[a, b] += w * J[a] * J[b]
+            used += 1
+        if used < 3:
             break
-        mpx = mpy = mqx = mqy = 0.0
-        for k in range(n):
-            if w[k] > 0:
-                mpx += w[k] * px[k]
-                mpy += w[k] * py[k]
-                mqx += w[k] * qx[k]
-                mqy += w[k] * qy[k]
-        mpx /= sw
-        mpy /= sw
-        mqx /= sw
-        mqy /= sw
-        sxx = sxy = 0.0
-        for k in range(n):
-            if w[k] > 0:
-                ax, ay = px[k] - mpx, py[k] - mpy
-                bx, by = qx[k] - mqx, qy[k] - mqy
-                sxx += w[k] * (ax * bx + ay * by)
-                sxy += w[k] * (ax * by - ay * bx)
-        dth = np.arctan2(sxy, sxx)
-        cd, sd = np.cos(dth), np.sin(dth)
-        tx = mqx - (cd * mpx - sd * mpy)
-        ty = mqy - (sd * mpx + cd * mpy)
-        nx = cd * x0 - sd * y0 + tx
-        ny = sd * x0 + cd * y0 + ty
-        step = np.hypot(nx - x0, ny - y0)
-        x0, y0 = nx, ny
-        t0 = t0 + dth
-        if step < 1e-5 and abs(dth) < 1e-6:
+        for a in range(3):
+            H[a, a] += 1e-6 + 1e-3 * H[a, a]
+        d = -np.linalg.solve(H, g)
+        step_max = res
+        if abs(d[0]) > step_max:
+            d = d * (step_max / abs(d[0]))
+        if abs(d[1]) > step_max:
+            d = d * (step_max / abs(d[1]))
+        x0 += d[0]
+        y0 += d[1]
+        t0 += d[2]
+        if abs(d[0]) < 1e-5 and abs(d[1]) < 1e-5 and abs(d[2]) < 1e-6:
             break
     out = np.empty(3)
     out[0], out[1] = x0, y0

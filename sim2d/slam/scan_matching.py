@@ -5,7 +5,7 @@ distance from every cell to the nearest occupied cell. A scan is first placed by
 an exhaustive correlative search over a window of poses (Olson 2009) made fast by
 branch and bound on a max-pooled coarse field (the bound is exact: a coarse
 cell holds the best fine value under it), then refined below cell size by
-point-to-point alignment (ICP, Besl & McKay 1992) against the mean return
+point-to-line ICP (Chen & Medioni 1992) against the mean return
 positions the grid keeps per cell, with correspondences read in O(1) from the
 distance transform. The result carries the pose, a covariance from the
 Gauss-Newton normal matrix of the point-to-map distances (as Hector SLAM,
@@ -17,7 +17,8 @@ References
 .. [1] E. Olson, "Real-time correlative scan matching", ICRA 2009.
 .. [2] S. Kohlbrecher et al., "A flexible and scalable SLAM system with full 3D
    motion estimation", SSRR 2011.
-.. [4] P. Besl, N. McKay, "A method for registration of 3-D shapes", PAMI 1992.
+.. [4] Y. Chen, G. Medioni, "Object modelling by registration of multiple range
+   images", Image and Vision Computing 10(3), 1992.
 .. [3] W. Hess et al., "Real-time loop closure in 2D LIDAR SLAM", ICRA 2016.
 """
 
@@ -267,18 +268,20 @@ def _search(field: LikelihoodField, pts, guess, opt: MatchOptions, max_range: fl
 def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     """Sub-cell refinement, then the covariance.
 
-    Iterates point-to-point alignment (closed-form weighted Procrustes with Huber
-    weights, Besl & McKay 1992) against the mean returns of the nearest occupied
-    cells, found in O(1) per point through the distance transform's indices. The
+    Iterates point-to-line Gauss-Newton (Huber weights; Chen & Medioni 1992)
+    against the mean returns of the nearest occupied cells, found in O(1) per
+    point through the distance transform's indices, with the scan's own normals. The
     covariance comes from the Gauss-Newton normal matrix of the point-to-map
     distances, which (unlike point-to-point residuals) knows that a straight wall
     does not constrain motion along itself.
     """
     res = field.resolution_m
     if opt.refine_iterations > 0:
+        normals, _ = _scan_normals(pts)
         pose = icp_refine(field.nearest_xy, float(field.origin_xy[0]), float(field.origin_xy[1]),
-                          res, np.ascontiguousarray(pts), pose.astype(float),
-                          opt.refine_iterations, opt.huber_m, opt.outlier_distance_m)
+                          res, np.ascontiguousarray(pts), np.ascontiguousarray(normals),
+                          pose.astype(float), opt.refine_iterations, opt.huber_m,
+                          opt.outlier_distance_m)
     # Point-to-line normal matrix at the final pose, with the scan's own surface
     # normals: a straight wall constrains only motion across it, so a corridor
     # gives a (near) singular direction and a large variance along it.

@@ -277,3 +277,42 @@ def test_opencr_firmware_stops_when_the_heartbeat_stops(hw):
     finally:
         base.close()
         emu.stop()
+
+
+def test_stop_all_turns_torque_off_on_every_open_base(hw):
+    from sim2d.hardware import safety
+
+    emu, base = hw.make("motors")
+    try:
+        base.drive(0.1, 0.0)
+        assert safety.stop_all(close=True) >= 1
+        assert [emu.device(i).get("torque_enable") for i in (1, 2)] == [0, 0]
+    finally:
+        base.close()
+        emu.stop()
+
+
+def test_interpreter_exit_stops_the_robot_and_turns_torque_off(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "leave_it_running.py"
+    script.write_text(
+        "import atexit\n"
+        "from sim2d.hardware.emulator import Emulator\n"
+        "from sim2d.hardware.driver import DynamixelBase, OpenCRBackend\n"
+        "emu = Emulator.opencr().start()\n"
+        "dev = emu.device(200)\n"
+        "# registered first, so it runs after the driver's own exit hook (LIFO)\n"
+        "atexit.register(lambda: print('torque', dev.get('motor_torque_enable'),\n"
+        "                              'cmd', dev.get('cmd_velocity_linear_x')))\n"
+        "base = DynamixelBase(emu.port_name, OpenCRBackend(), emulator=emu)\n"
+        "base.drive(0.1, 0.0)\n"
+        "import time; time.sleep(0.2)\n"
+        "print('driving', dev.get('cmd_velocity_linear_x'))\n"
+        "# the script ends without closing the base\n"
+    )
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=60).stdout
+    assert "driving 10" in out
+    assert "torque 0 cmd 0" in out

@@ -203,3 +203,11 @@ def test_emulator_rejects_duplicate_ids():
 
     with pytest.raises(ValueError, match="unique"):
         Emulator([EmulatedXL430(1), EmulatedXL430(1)])
+
+
+def test_byte_stuffing_end_to_end_through_the_sdk(motors):
+    _, port = motors
+    value = 0x01FDFFFF  # little endian FF FF FD 01: the SDK stuffs it, the emulator unstuffs
+    assert PH.write4ByteTxRx(port, 1, 112, value) == (COMM_SUCCESS, 0)
+    # and the status packet carrying it back is stuffed by the emulator, unstuffed by the SDK
+    assert PH.read4ByteTxRx(port, 1, 112) == (value, COMM_SUCCESS, 0)

@@ -70,42 +70,42 @@ def _wait_for(fn, timeout: float = 30.0, what: str = "condition"):
     raise AssertionError(f"timed out waiting for {what} (last value {last!r})")
 
 
-@pytest.fixture
-def lab(tmp_path):
-    """A JupyterLab server on 127.0.0.1 with a random token, in a temporary root."""
-    pytest.importorskip("playwright.sync_api")
-    root = tmp_path / "root"
-    root.mkdir()
+def _notebook(root: Path) -> None:
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell(NOTEBOOK_CODE)]
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
     nbformat.write(nb, root / "label.ipynb")
+
+
+def _serve(tmp_path: Path, cmd_of):
+    """Start a server ``cmd_of(root, port, token)`` on 127.0.0.1; yield its facts."""
+    import urllib.request
+
+    root = tmp_path / "root"
+    root.mkdir()
+    _notebook(root)
     token = secrets.token_hex(16)
     port = _free_port()
     env = dict(os.environ)
-    for var in ("JUPYTER_CONFIG_DIR", "JUPYTER_DATA_DIR", "JUPYTER_RUNTIME_DIR"):
-        env.pop(var, None)
     env["JUPYTER_RUNTIME_DIR"] = str(tmp_path / "runtime")
     env["JUPYTERLAB_WORKSPACES_DIR"] = str(tmp_path / "workspaces")
     env["JUPYTERLAB_SETTINGS_DIR"] = str(tmp_path / "settings")
-    cmd = [sys.executable, "-m", "jupyter", "lab", "--no-browser",
-           "--ServerApp.ip=127.0.0.1", f"--ServerApp.token={token}", f"--port={port}",
-           "--ServerApp.port_retries=0", f"--ServerApp.root_dir={root}",
-           "--LabApp.news_url=None", "--LabApp.check_for_updates_class="
-           "jupyterlab.NeverCheckForUpdate", "--ServerApp.allow_root=True"]
-    log = open(tmp_path / "lab.log", "w")
-    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    log = open(tmp_path / "server.log", "w")
+    proc = subprocess.Popen(cmd_of(root, port, token), cwd=root, env=env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
     url = f"http://127.0.0.1:{port}"
     try:
-        import urllib.request
+        import urllib.error
 
-        def up():
-            with urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=2) as r:
-                return r.status == 200
-        _wait_for(up, timeout=60, what="jupyter lab to start")
-        yield {"url": url, "token": token, "root": root, "log": tmp_path / "lab.log"}
+        def up():  # any HTTP answer means the server listens (Voila has no /api/status)
+            try:
+                with urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=2):
+                    return True
+            except urllib.error.HTTPError:
+                return True
+        _wait_for(up, timeout=60, what="the server to start")
+        yield {"url": url, "token": token, "root": root, "log": tmp_path / "server.log"}
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
         try:
@@ -116,16 +116,44 @@ def lab(tmp_path):
         log.close()
 
 
+@pytest.fixture
+def lab(tmp_path):
+    """A JupyterLab server on 127.0.0.1 with a random token, in a temporary root."""
+    pytest.importorskip("playwright.sync_api")
+    yield from _serve(tmp_path, lambda root, port, token: [
+        sys.executable, "-m", "jupyter", "lab", "--no-browser",
+        "--ServerApp.ip=127.0.0.1", f"--ServerApp.token={token}", f"--port={port}",
+        "--ServerApp.port_retries=0", f"--ServerApp.root_dir={root}",
+        "--LabApp.news_url=None",
+        "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+        "--ServerApp.allow_root=True"])
+
+
+@pytest.fixture
+def voila(tmp_path):
+    """A Voila server rendering the notebook, on 127.0.0.1 with a random token."""
+    pytest.importorskip("playwright.sync_api")
+    pytest.importorskip("voila", reason="voila is not installed (pip install voila)")
+    yield from _serve(tmp_path, lambda root, port, token: [
+        sys.executable, "-m", "voila", "label.ipynb", "--no-browser",
+        "--Voila.ip=127.0.0.1", f"--token={token}", f"--port={port}",
+        f"--Voila.root_dir={root}"])
+
+
+def _browser(p):
+    return p.chromium.launch(
+        executable_path=CHROMIUM,
+        args=["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+              "--disable-component-update", "--disable-sync", "--no-first-run"])
+
+
 def test_label_boxes_and_polygon_in_jupyterlab_and_survive_a_killed_kernel(lab):
     from playwright.sync_api import sync_playwright
 
     root: Path = lab["root"]
     labels = root / "labels.json"
     with sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--no-first-run"])
+        browser = _browser(p)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             console: list[str] = []
@@ -257,3 +285,43 @@ def test_label_boxes_and_polygon_in_jupyterlab_and_survive_a_killed_kernel(lab):
         assert [b.label for b in s.boxes(0)] == ["text", "text"]  # "2" chose text
     finally:
         s.close()
+
+
+def test_the_labeler_works_in_voila(voila):
+    from playwright.sync_api import sync_playwright
+
+    labels = voila["root"] / "labels.json"
+    with sync_playwright() as p:
+        browser = _browser(p)
+        try:
+            page = browser.new_page(viewport={"width": 1200, "height": 900})
+            console: list[str] = []
+            page.on("console", lambda m: console.append(f"{m.type}: {m.text}"))
+            page.goto(f"{voila['url']}/?token={voila['token']}")
+            try:
+                canvas = page.wait_for_selector(
+                    ".wb-label[data-image-loaded] canvas.wb-canvas", timeout=90_000)
+
+                def at(x, y):
+                    bb = canvas.bounding_box()
+                    sx = bb["width"] / 320.0
+                    return bb["x"] + x * sx, bb["y"] + y * sx
+                page.mouse.move(*at(30, 40))
+                page.mouse.down()
+                page.mouse.move(*at(90, 120), steps=5)
+                page.mouse.up()
+                doc = _wait_for(lambda: (d := _read(labels))["annotations"] and d,
+                                what="the box drawn in Voila to be saved")
+                x, y, w, h = doc["annotations"][0]["bbox"]
+                assert abs(x - 30) < 3 and abs(w - 60) < 3 and abs(h - 80) < 3
+                page.keyboard.press("n")
+                _wait_for(lambda: _read(labels)["workbench_session"]["last_frame"] == 1,
+                          what="n to go to the next frame")
+            except Exception as e:
+                shot = voila["root"].parent / "voila-failure.png"
+                page.screenshot(path=str(shot))
+                tail = "\n".join(console[-30:])
+                raise AssertionError(f"{e}\nscreenshot: {shot}\nconsole:\n{tail}\n"
+                                     f"server log: {voila['log']}") from e
+        finally:
+            browser.close()

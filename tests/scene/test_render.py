@@ -238,3 +238,44 @@ def test_bad_arguments_raise():
         render(room(), cam(), realism="photo")
     with pytest.raises(WorkbenchError, match="min_visible_px"):
         RenderOptions(min_visible_px=0)
+
+
+def test_shade_finishes_a_ground_truth_rendering_with_the_same_bytes():
+    plan = door_room()
+    r = Renderer(plan, rng=3)
+    c = cam(0.6, 1.2, yaw=0.2)
+    direct = r.render(c, rng=5)
+    finished = r.shade(r.render(c, shade=False), rng=5)
+    assert direct.image.tobytes() == finished.image.tobytes()
+    with pytest.raises(WorkbenchError, match="shade=False"):
+        r.shade(direct)
+    with pytest.raises(WorkbenchError, match="this renderer"):
+        Renderer(plan, rng=3).shade(r.render(c, shade=False))
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(x=st.floats(0.2, 3.8), y=st.floats(0.2, 2.8), z=st.floats(0.2, 2.4),
+       yaw=st.floats(-math.pi, math.pi), pitch=st.floats(-1.0, 1.0),
+       roll=st.floats(-0.3, 0.3))
+def test_empty_room_faces_equal_the_layout_from_any_pose(x, y, z, yaw, pitch, roll):
+    out = render(room(), cam(x, y, z, yaw, pitch, roll, w=64, h=48), rng=0, shade=False)
+    assert np.all((out.faces >= 1) & (out.faces <= 5))       # every ray meets the box
+    assert np.mean(out.faces == out.layout.fields) > 0.99
+    assert np.all(out.depth > 0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(x=st.floats(0.3, 3.0), y=st.floats(0.3, 2.7), yaw=st.floats(-math.pi, math.pi),
+       state=st.sampled_from(["closed", "ajar", "open"]))
+def test_visible_fractions_are_fractions(x, y, yaw, state):
+    plan = room(doors=[Door(1, 1.5, state=state), Door(2, 2.0, state=state)],
+                plates=[TextPlate(1, 0.5, "A1")], clutter=[Clutter((3.4, 1.0), (0.4, 0.4, 1.2))])
+    out = render(plan, cam(x, y, 1.2, yaw, w=96, h=72), rng=0, shade=False)
+    for b in out.boxes:
+        assert 0.0 < b.visible_fraction <= 1.0
+        assert b.partial == (b.visible_fraction < 0.99 or b.extra["truncated"])
+        assert 0 <= b.x and b.x + b.w <= 96 + 1e-9 and 0 <= b.y and b.y + b.h <= 72 + 1e-9

@@ -42,6 +42,10 @@ def register(subparsers) -> None:
                    help="data spec, e.g. hedau:DIR or synth:rooms?n=200 (repeatable)")
     p.add_argument("--out", required=True, help="model file (.npz; a .json is written beside)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--folds", type=int, default=0,
+                   help="K > 1: first cross-validate on the same data (figures are printed "
+                        "and stored in the model metadata)")
+    p.add_argument("--cv-json", default=None, help="with --folds: write the CV result here")
     p.set_defaults(func=run_train)
 
     p = subparsers.add_parser("evaluate-layout", help="Hedau / LSUN pixel error, corner error")
@@ -124,12 +128,29 @@ def run_train(args: argparse.Namespace) -> int:
     def log(msg):
         print(msg, file=sys.stderr)
 
-    model = train_layout_model(counted(), train=train, log=log, meta={
-        "data": args.data,
-        "command": "workbench train-layout " + " ".join(
-            f"--data {shlex.quote(d)}" for d in args.data) + f" --seed {args.seed} --out "
-            + shlex.quote(str(args.out)),
-    })
+    command = ("workbench train-layout " + " ".join(f"--data {shlex.quote(d)}" for d in args.data)
+               + (f" --folds {args.folds}" if args.folds else "")
+               + f" --seed {args.seed} --out " + shlex.quote(str(args.out)))
+    meta = {"data": args.data, "command": command}
+    if args.folds and args.folds > 1:
+        from workbench.fileio import atomic_write_json
+        from workbench.layout.evaluate import cross_validate_layout
+
+        res, model = cross_validate_layout(list(counted()), folds=args.folds, train=train,
+                                           log=log, final_model=True)
+        model.meta.update(meta)
+        model.meta["cross_validation"] = {
+            "folds": res.folds, "n_images": res.n_images,
+            "hedau_pixel_error": res.hedau_pixel_error,
+            "lsun_pixel_error": res.lsun_pixel_error, "corner_error": res.corner_error,
+            "n_not_found": res.n_not_found}
+        print(f"cross-validated ({res.folds} folds, {res.n_images} images): Hedau pixel error "
+              f"{res.hedau_pixel_error:.4f}, LSUN pixel error {res.lsun_pixel_error:.4f}, "
+              f"corner error {res.corner_error:.4f}")
+        if args.cv_json:
+            atomic_write_json(args.cv_json, dataclasses.asdict(res))
+    else:
+        model = train_layout_model(counted(), train=train, log=log, meta=meta)
     model.meta["data_counts"] = counts
     path = save_model(model, args.out)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) from {counts}")

@@ -175,7 +175,12 @@ class SynthDataset(Dataset):
 
     def annotation(self, index: int) -> Annotation:
         i = self._check(index)
-        r = self._renders.get(i) or self._render(i, shade=False)
+        r = self._renders.get(i)
+        if r is None:
+            r = self._render(i, shade=False)
+            self._renders[i] = r
+            while len(self._renders) > 4:
+                self._renders.popitem(last=False)
         return self._annotation(i, r, dense=False)
 
     def image(self, index: int) -> np.ndarray:
@@ -199,7 +204,11 @@ class SynthDataset(Dataset):
     def _full(self, i: int) -> Rendering:
         r = self._renders.get(i)
         if r is None or r.image is None:
-            r = self._render(i, shade=True)
+            sc = self._scene(i)
+            if r is not None:  # ground truth already cast: only shade it
+                r = self._renderer(sc).shade(r, rng=sc.frame_seed)
+            else:
+                r = self._renderer(sc).render(sc.camera, rng=sc.frame_seed, shade=True)
             self._renders[i] = r
             while len(self._renders) > 4:
                 self._renders.popitem(last=False)

@@ -113,7 +113,8 @@ def evaluate_layout(samples, model: LayoutModel, *, log: Callable[[str], None] |
 def cross_validate_layout(samples: Sequence, *, folds: int = 5,
                           options: LayoutOptions | None = None,
                           train: TrainOptions | None = None,
-                          log: Callable[[str], None] | None = None) -> LayoutEvaluation:
+                          log: Callable[[str], None] | None = None,
+                          final_model: bool = False):
     """K-fold cross-validation: image ``i`` is tested by the model trained without fold ``i % K``.
 
     Parameters
@@ -123,10 +124,13 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         At least 2.
     options, train : optional
     log : callable, optional
+    final_model : bool
+        Also fit a model on all samples (sharing the per-image preparation) and
+        return ``(evaluation, model)``.
 
     Returns
     -------
-    LayoutEvaluation
+    LayoutEvaluation, or (LayoutEvaluation, LayoutModel) with ``final_model``
         Every image evaluated once, by a model that never saw it.
     """
     if folds < 2:
@@ -154,7 +158,12 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         done = [r for r in rows if r is not None]
         log(f"fold {k + 1}/{folds}: running hedau pixel error "
             f"{np.mean([r['hedau_pixel_error'] for r in done]):.4f}")
-    return _summary(rows, folds, time.perf_counter() - t0)
+    res = _summary(rows, folds, time.perf_counter() - t0)
+    if not final_model:
+        return res
+    model = fit_model([p for p in prepared if p is not None], options=options, train=train,
+                      log=log)
+    return res, model
 
 
 def evaluate_vp(ds, *, known_focal: bool = False, options: LayoutOptions | None = None

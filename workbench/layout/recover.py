@@ -133,12 +133,17 @@ class RoomLayout:
         return self.candidates[0] if self.candidates else None
 
 
-def surface_confidences(ctx: SurfaceContext, model: LayoutModel) -> np.ndarray:
-    """(h, w, 6) confidences at the working resolution of ``ctx``."""
+def surface_confidences(ctx: SurfaceContext, model: LayoutModel,
+                        region_x: list | None = None) -> np.ndarray:
+    """(h, w, 6) confidences at the working resolution of ``ctx``.
+
+    ``region_x`` (region features per segmentation) is computed when not given.
+    """
     cols = np.asarray(model.surface.classes, int) - 1
     probas = []
-    for seg in ctx.segmentations:
-        p = model.surface.predict_proba(region_features(ctx, seg))
+    for k, seg in enumerate(ctx.segmentations):
+        x = region_x[k] if region_x is not None else region_features(ctx, seg)
+        p = model.surface.predict_proba(x)
         full = np.zeros((p.shape[0], len(FACES)))
         full[:, cols] = p
         probas.append(full)

@@ -62,7 +62,7 @@ class TrainOptions:
         Cross-fitting folds for the scorer's surface confidences (default 2).
     candidates_per_image : int
         Candidates kept per image for the scorer: the 30 lowest-loss plus random
-        ones (default 400).
+        ones (default 300).
     svm_c, svm_epochs : float, int
         Structured SVM loss weight (default 10.0) and epochs (default 300).
     rng : int
@@ -75,7 +75,7 @@ class TrainOptions:
     subsample: float = 0.6
     max_regions: int = 20000
     inner_folds: int = 2
-    candidates_per_image: int = 400
+    candidates_per_image: int = 300
     svm_c: float = 10.0
     svm_epochs: int = 300
     rng: int = 0
@@ -151,6 +151,8 @@ def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
     rest = np.setdiff1d(np.arange(len(loss)), best)
     pick = rng.choice(rest, size=min(len(rest), max(0, n_keep - len(best))), replace=False)
     keep = np.concatenate([best, pick])
+    ctx.pixel_features = None  # region features are kept instead (memory)
+    ctx.segmentations = [s.astype(np.int32) for s in ctx.segmentations]
     return PreparedImage(name, rx, ry, rw, ctx, lab[keep], loss[keep])
 
 
@@ -209,7 +211,7 @@ def fit_model(prepared: Sequence[PreparedImage], *, options: LayoutOptions,
     log(f"inner surface folds: {time.perf_counter() - t:.1f} s")
     for p, k in zip(prepared, folds):
         model_k = LayoutModel(inner[k], _dummy_scorer(), options)
-        conf = surface_confidences(p.ctx, model_k)
+        conf = surface_confidences(p.ctx, model_k, p.region_x)
         ch = grid_channels(conf, p.ctx.line_maps, options.scoring)
         feats.append(candidate_features(p.cand_labels, ch,
                                         (options.scoring.grid_h, options.scoring.grid_w)))

@@ -633,7 +633,25 @@ class Renderer:
         if shade:
             image = self._shade(camera, Rt, prim, sbuf, tbuf, rng)
         depth32 = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
-        return Rendering(image, faces, depth32, wall_id, instance_id, lay, boxes, camera)
+        out = Rendering(image, faces, depth32, wall_id, instance_id, lay, boxes, camera)
+        if not shade:  # keep the hit buffers so that shade() can finish the frame
+            out._hits = (self, prim, sbuf, tbuf)  # type: ignore[attr-defined]
+        return out
+
+    def shade(self, rendering: Rendering, *,
+              rng: int | np.random.Generator | None = None) -> Rendering:
+        """Finish a ``shade=False`` rendering of this renderer: the same frame with its
+        image, as ``render(camera, rng=rng, shade=True)`` would give, without casting
+        the rays again."""
+        hits = getattr(rendering, "_hits", None)
+        if hits is None or hits[0] is not self:
+            raise WorkbenchError("shade() needs a rendering made by this renderer with "
+                                 "shade=False; call render(camera, shade=True) instead")
+        _, prim, sbuf, tbuf = hits
+        cam = rendering.camera
+        image = self._shade(cam, np.ascontiguousarray(cam.R.T), prim, sbuf, tbuf, rng)
+        return Rendering(image, rendering.faces, rendering.depth, rendering.wall_id,
+                         rendering.instance_id, rendering.layout, rendering.boxes, cam)
 
     # ------------------------------------------------------------ shading
     def _shade(self, camera, Rt, prim, sbuf, tbuf, rng) -> np.ndarray:
