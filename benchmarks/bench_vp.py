@@ -5,9 +5,9 @@ sign-agnostic), the fractions within 2/5/10 degrees, the horizon-error AUC
 (up to 0.25 of the image height) and seconds per image.
 
 lu-vp-detect (Xiaohu Lu's 2-line exhaustive search, PyPI ``lu-vp-detect``)
-crashes on OpenCV 5, so it runs in its own virtual environment with
-``opencv-python-headless<5`` (created at ``--venv`` on first use with pip) in a
-subprocess; it needs the focal length, which it is given (the true one). Ours is
+crashes on OpenCV 5, so it runs in its own virtual environment with OpenCV < 5
+(``opencv-contrib-python<5``, its declared dependency, pinned; created at
+``--venv`` on first use with pip) in a subprocess; it needs the focal length, which it is given (the true one). Ours is
 measured with the focal estimated and with it given.
 
 Usage::
@@ -58,10 +58,12 @@ def ensure_venv(venv: Path) -> Path | None:
     py = venv / "bin" / "python"
     if not py.exists():
         subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    ok = subprocess.run([str(py), "-c", "import lu_vp_detect"], capture_output=True)
+    check = "import lu_vp_detect, cv2; assert int(cv2.__version__.split('.')[0]) < 5"
+    ok = subprocess.run([str(py), "-c", check], capture_output=True)
     if ok.returncode != 0:
+        # lu-vp-detect depends on opencv-contrib-python, whose 5.x it crashes on: pin it
         r = subprocess.run([str(py), "-m", "pip", "install", "-q", "lu-vp-detect",
-                            "opencv-python-headless<5"], capture_output=True, text=True)
+                            "opencv-contrib-python<5"], capture_output=True, text=True)
         if r.returncode != 0:
             print("lu-vp-detect could not be installed:", r.stderr[-500:])
             return None

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import html
 import time
+import weakref
 from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
@@ -41,6 +42,10 @@ from workbench.tracking import DETECTOR_NAMES
 
 __all__ = ["Labeler"]
 
+#: Labelers open in this kernel, by session file: re-running a notebook cell
+#: replaces the earlier app of the same file instead of failing on its lock.
+_OPEN_APPS: weakref.WeakValueDictionary[str, Labeler] = weakref.WeakValueDictionary()
+
 
 def _box_dict(b: Box) -> dict[str, Any]:
     return {"x": b.x, "y": b.y, "w": b.w, "h": b.h, "label": b.label,
@@ -61,7 +66,9 @@ class Labeler:
     tag_choices : sequence of str
         Scene tags offered.
     force : bool
-        Take over a file another session holds.
+        Take over a file another session holds. (An earlier ``Labeler`` of the
+        same file in this kernel, e.g. from re-running the cell, is closed
+        first; any other holder is reported.)
     max_width : int
         Largest canvas width in CSS pixels.
     recover : callable, optional
@@ -80,8 +87,13 @@ class Labeler:
                  classes: Sequence[str] = DEFAULT_CLASSES,
                  tag_choices: Sequence[str] = DEFAULT_TAGS, force: bool = False,
                  max_width: int = 960, recover: Any = None) -> None:
+        key = str(Path(session_path).absolute())
+        earlier = _OPEN_APPS.get(key)
+        if earlier is not None and not earlier.session.closed:
+            earlier.close()  # the same user re-ran the cell: the old app stops writing
         self.session = LabelSession(session_path, source, classes=classes,
                                     tag_choices=tag_choices, force=force)
+        _OPEN_APPS[key] = self
         self._recover = recover
         s = self.session
         self.canvas = LabelCanvas(classes=list(s.classes), current_class=s.classes[0],
@@ -216,6 +228,7 @@ class Labeler:
                     self.canvas.selected_polygon = -1
                 self.canvas.classes = list(s.classes)
                 self.canvas.frame_label = f"frame {i + 1}/{len(s)} {a.file_name}"
+                self.canvas.refreshed()
             self.tags.allowed_tags = list(s.tag_choices)
             self.tags.value = list(a.tags)
             self.done.value = bool(s.flags(i).get("done"))

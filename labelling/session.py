@@ -332,7 +332,7 @@ class LabelSession:
     def _document(self) -> dict[str, Any]:
         meta = {"version": SESSION_VERSION, "last_frame": int(self.frame),
                 "classes": list(self.classes), "tag_choices": list(self.tag_choices),
-                "source": self.source.description,
+                "source": self.source.description, "source_spec": self.source.spec,
                 "skipped": [list(s) for s in self.source.skipped]}
         top = dict(self.top_level)
         top["workbench_session"] = meta
@@ -342,7 +342,9 @@ class LabelSession:
     def save(self) -> Path:
         """Write the session file atomically (the previous version kept as ``.bak``)."""
         self._writable_check()
-        atomic_write_json(self.path, self._document(), keep_previous=True)
+        # indented for reading by eye; compact (C encoder, ~10x faster) for big sessions
+        indent = 1 if len(self._frames) + len(self._orphans) <= 200 else None
+        atomic_write_json(self.path, self._document(), keep_previous=True, indent=indent)
         self.saves += 1
         return self.path
 

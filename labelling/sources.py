@@ -44,11 +44,15 @@ class Source:
         ``(name, reason)`` of entries that were left out.
     description : str
         What the source is (folder, video, spec), for the status line.
+    spec : str or None
+        What :func:`open_source` opens again to get the same frames (an absolute
+        folder or video path, a data set spec); None for frames in memory.
     """
 
     names: list[str]
     skipped: list[tuple[str, str]]
     description: str = "frames"
+    spec: str | None = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -99,6 +103,7 @@ class FolderSource(Source):
             raise WorkbenchError("image folder not found; give an existing folder of images",
                                  path=self.root)
         self.description = f"folder {self.root}"
+        self.spec = str(self.root.absolute())
         self.names, self.skipped, self._sizes = [], [], []
         files = sorted(self.root.rglob("*") if recursive else self.root.iterdir())
         for p in files:
@@ -166,6 +171,7 @@ class VideoSource(Source):
             raise WorkbenchError("cannot open video (unsupported codec or not a video)",
                                  path=self.file)
         self.description = f"video {self.file}"
+        self.spec = str(self.file.absolute())
         self.names, self.skipped, self._frames = [], [], []
         k = 0
         try:
@@ -277,9 +283,13 @@ def open_source(source) -> Source:
         if spec.startswith("coco:") or (p.is_file() and p.suffix.lower() == ".json"):
             from workbench.datasets.coco import load_coco
 
-            return DatasetSource(load_coco(spec.removeprefix("coco:")), description=spec)
+            src = DatasetSource(load_coco(spec.removeprefix("coco:")), description=spec)
+            src.spec = "coco:" + str(Path(spec.removeprefix("coco:")).absolute())
+            return src
         if load is not None and ":" in spec:
-            return DatasetSource(load(spec), description=spec)
+            src = DatasetSource(load(spec), description=spec)
+            src.spec = spec
+            return src
         raise WorkbenchError(
             "not an image folder, a video file or a data set spec "
             "(coco:FILE, yolo:DIR, hedau:DIR, synth:NAME); check the path", path=spec)

@@ -321,7 +321,8 @@ class _Navigate:
     """Exploration or a goal, driven by :class:`sim2d.navigation.Navigator`.
 
     The robot first turns once in place to map its surroundings. For ``explore``
-    the target is then the nearest frontier not yet given up; a frontier that proves
+    the target is then the frontier with the most frontier length per metre of travel
+    (size / (1 + distance)) not yet given up; a frontier that proves
     unreachable, or on which the navigator fails, is blacklisted, and frontiers are
     recomputed every ``replan_s``. For ``goto`` the goal is planned through known
     and unknown space; while the planner cannot reach it (the goal lies beyond the
@@ -344,9 +345,11 @@ class _Navigate:
         self.goal_kind, self.goal_value = parse_goal(goal) if goal is not None else ("", None)
         o = run.options
         # the DWA runs at the scan rate; a coarser window (11 x 21 samples instead of
-        # 20 x 40) and a shorter look-ahead keep it fast and close to the path in doors
+        # 20 x 40), forward speeds only (the recovery backs off) and a shorter look-ahead
+        # keep it fast and close to the path in doors
         dwa = navigation.DWAOptions(controller_frequency_hz=o.lidar.rate_hz, vx_samples=11,
-                                    vth_samples=21, lookahead_m=0.5, xy_goal_tolerance_m=0.05)
+                                    vth_samples=21, lookahead_m=0.5, xy_goal_tolerance_m=0.05,
+                                    min_vel_x=0.0)
         nav_opts = navigation.NavigatorOptions(goal_tolerance_m=o.goal_tolerance_m,
                                                landmark_standoff_m=o.landmark_standoff_m,
                                                dwa=dwa)
@@ -366,6 +369,7 @@ class _Navigate:
         self.last_frontier_t = -1e9
         self.frontier_targets: list[np.ndarray] = []
         self.frontier_cells = np.zeros((0, 2))
+        self.frontier_sizes_m: list[float] = []
         self.target_t = 0.0
         self.retry_goal_t = -1e9
 
@@ -386,6 +390,7 @@ class _Navigate:
             grid.log_odds[~(grid.free() | grid.occupied())] = 0.0
             fr = self.nav.frontier_clusters(grid, min_size_cells=8)
             self.frontier_targets = [np.asarray(f.target_xy, dtype=float) for f in fr]
+            self.frontier_sizes_m = [f.size * grid.resolution_m for f in fr]
             self.frontier_cells = (np.vstack([grid.cell_to_world(f.cells) for f in fr])
                                    if fr else np.zeros((0, 2)))
         return self.frontier_targets
@@ -398,12 +403,14 @@ class _Navigate:
 
     def _pick_frontier(self, pose: np.ndarray, t: float,
                        towards: np.ndarray | None = None) -> np.ndarray | None:
-        cands = [c for c in self._frontiers(t)
-                 if all(np.hypot(*(c - b)) > 0.6 for b in self.blacklist)]
+        cands = [(c, size) for c, size in zip(self._frontiers(t), self.frontier_sizes_m)
+                 if all(np.hypot(*(c - b)) > 1.0 for b in self.blacklist)]
         if not cands:
             return None
-        ref = pose[:2] if towards is None else towards
-        return min(cands, key=lambda c: float(np.hypot(*(c - ref))))
+        if towards is not None:
+            return min(cands, key=lambda cs: float(np.hypot(*(cs[0] - towards))))[0]
+        # utility: frontier length per metre of travel (big, near frontiers first)
+        return max(cands, key=lambda cs: cs[1] / (1.0 + float(np.hypot(*(cs[0] - pose[:2])))))[0]
 
     def _goal_in_mapped_obstacle(self, goal: np.ndarray) -> bool:
         g = self.run.slam.grid

@@ -98,6 +98,9 @@ class LabelCanvas(anywidget.AnyWidget):
         Shown under the canvas.
     max_width : int
         Largest canvas width, CSS pixels.
+    revision : int
+        Bumped by :meth:`refreshed` after every answer to an edit, so the view
+        drops its optimistic copy even when the edit was refused.
     """
 
     _esm = _STATIC / "widget.js"
@@ -118,18 +121,34 @@ class LabelCanvas(anywidget.AnyWidget):
     status = t.Unicode("").tag(sync=True)
     frame_label = t.Unicode("").tag(sync=True)
     max_width = t.Int(960).tag(sync=True)
+    revision = t.Int(0).tag(sync=True)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._handlers: list[Callable[[dict[str, Any]], None]] = []
         self.on_msg(self._on_msg)
 
-    def set_image(self, image: np.ndarray, *, fmt: str = "jpeg", quality: int = 90) -> None:
-        """Show an ``(H, W, 3)`` uint8 RGB frame."""
+    def set_image(self, image: np.ndarray, *, fmt: str = "jpeg", quality: int = 90,
+                  max_side_px: int = 2048) -> None:
+        """Show an ``(H, W, 3)`` uint8 RGB frame.
+
+        Frames larger than ``max_side_px`` are sent downscaled (the view draws
+        them at full size, so every coordinate stays in the frame's pixels).
+        """
         rgb = as_rgb_uint8(image)
+        h, w = rgb.shape[:2]
+        shown = rgb
+        if max(h, w) > max_side_px:
+            k = max_side_px / float(max(h, w))
+            shown = cv2.resize(rgb, (max(1, round(w * k)), max(1, round(h * k))),
+                               interpolation=cv2.INTER_AREA)
         with self.hold_sync():
-            self.image_width, self.image_height = int(rgb.shape[1]), int(rgb.shape[0])
-            self.image_src = encode_image(rgb, fmt=fmt, quality=quality)
+            self.image_width, self.image_height = int(w), int(h)
+            self.image_src = encode_image(shown, fmt=fmt, quality=quality)
+
+    def refreshed(self) -> None:
+        """Tell the view that boxes/polygons are authoritative now (see ``revision``)."""
+        self.revision += 1
 
     def on_event(self, handler: Callable[[dict[str, Any]], None]) -> None:
         """Call ``handler(message)`` for every edit/navigation event of the view."""

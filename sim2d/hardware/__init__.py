@@ -1,7 +1,10 @@
 """The physical TurtleBot3 over dynamixel-sdk, with the same Base interface as the simulation.
 
->>> from sim2d.hardware import connect        # doctest: +SKIP
->>> base = connect()   # the robot if attached, else the Protocol 2.0 emulator, saying so
+>>> from sim2d.hardware import connect
+>>> base = connect()  # doctest: +SKIP
+
+``base`` is the robot if one is attached, else the Protocol 2.0 emulator (and a warning says
+so). See ``docs/hardware.md`` and ``notebooks/08_hardware_turtlebot.ipynb``.
 
 Modules: :mod:`~.protocol` (Protocol 2.0 packets), :mod:`~.control_tables` (XL430-W250-T and
 OpenCR ``turtlebot3_core``), :mod:`~.units` (conversions, kinematics), :mod:`~.emulator`

@@ -17,6 +17,7 @@ profile on the remaining angle, down to ``min_turn_radps``, and stop at
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,7 +27,15 @@ import numpy as np
 from sim2d.base import BURGER, Base
 from workbench.errors import WorkbenchError
 
-__all__ = ["SquareOptions", "DrillResult", "drive_square", "navigate_to", "plot_trajectory"]
+__all__ = [
+    "SquareOptions",
+    "DrillResult",
+    "drive_square",
+    "navigate_to",
+    "plot_trajectory",
+    "Background",
+    "in_background",
+]
 
 
 @dataclass(frozen=True)
@@ -298,3 +307,56 @@ def plot_trajectory(result: DrillResult, *, ax=None, label: str = "odometry"):
     ax.legend(loc="best", fontsize=8)
     ax.set_title(result.reason)
     return ax
+
+
+class Background:
+    """A drill running in a thread, so the kernel stays free to handle widget events.
+
+    Jupyter delivers button clicks only between cells: while a cell runs a driving loop, an
+    :class:`~sim2d.hardware.widgets.EStopPanel` click waits in the queue. Run the loop with
+    :func:`in_background` instead and the click is handled at once; the emergency stop makes
+    the drill's next ``drive()`` raise, which ends the drill.
+
+    Attributes
+    ----------
+    exception : BaseException or None
+        What ended the drill early, once it is done.
+    """
+
+    def __init__(self, fn: Callable, *args, **kwargs) -> None:
+        self._value = None
+        self.exception: BaseException | None = None
+
+        def run() -> None:
+            try:
+                self._value = fn(*args, **kwargs)
+            except BaseException as e:  # noqa: BLE001 - handed to result()
+                self.exception = e
+
+        self._thread = threading.Thread(target=run, name="drill", daemon=True)
+        self._thread.start()
+
+    @property
+    def done(self) -> bool:
+        return not self._thread.is_alive()
+
+    def result(self, timeout: float | None = None):
+        """Wait for the drill; return its result or raise what ended it."""
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise TimeoutError(f"the drill is still running after {timeout} s")
+        if self.exception is not None:
+            raise self.exception
+        return self._value
+
+
+def in_background(fn: Callable, *args, **kwargs) -> Background:
+    """Run ``fn(*args, **kwargs)`` (e.g. :func:`drive_square`) in a thread.
+
+    Examples
+    --------
+    >>> job = in_background(sum, [1, 2, 3])
+    >>> job.result(timeout=5)
+    6
+    """
+    return Background(fn, *args, **kwargs)

@@ -3,9 +3,14 @@
 :class:`EStopPanel` shows a large red STOP button (engages
 :meth:`~sim2d.hardware.driver.DynamixelBase.emergency_stop`: wheels stopped, torque off,
 commands refused), a Release button, and a status line (port, backend, emulated or real,
-connection, pose, wheel command, watchdog trips). Buttons act at once, from the widget
-callback, without waiting for the running cell. Call :meth:`EStopPanel.refresh` from a
-driving loop to update the status line.
+connection, pose, wheel command, watchdog trips). Call :meth:`EStopPanel.refresh` to update
+the status line.
+
+Jupyter delivers a click only when no cell is running. Run long drives with
+:func:`sim2d.hardware.drills.in_background` so the button acts at once (the stopped base makes
+the drill's next ``drive()`` raise); while a blocking cell runs, the kernel's interrupt button
+is the stop: the cell raises ``KeyboardInterrupt`` and the post-cell hook of
+:mod:`sim2d.hardware.safety` stops every open base (and the 0.5 s watchdog would anyway).
 """
 
 from __future__ import annotations

@@ -243,8 +243,14 @@ def _search(field: LikelihoodField, pts, guess, opt: MatchOptions, max_range: fl
     w = int(np.ceil(opt.linear_window_m / res))
     k = opt.coarse_factor
     fine = field.likelihood
+    # Ties (flat directions: a corridor) go to the smallest motion, not to the
+    # first index (np.argmax), which would drag the pose to the window's corner.
+    tie = 1e-6 / max(w, 1) ** 2
+    ang_pen = tie * (np.arange(-n_t, n_t + 1) * max(w, 1) / max(n_t, 1)) ** 2
     if k <= 1 or w < k:
         sc = score_shifts(fine, rows, cols, -w, -w, 2 * w + 1, 2 * w + 1, 1)
+        off = np.arange(-w, w + 1) ** 2
+        sc = sc - tie * (off[None, :, None] + off[None, None, :]) - ang_pen[:, None, None]
         t, a, b = np.unravel_index(int(np.argmax(sc)), sc.shape)
         return float(sc[t, a, b]), thetas[t], (-w + a) * res, (-w + b) * res
     coarse = field.coarse(k)
@@ -259,6 +265,8 @@ def _search(field: LikelihoodField, pts, guess, opt: MatchOptions, max_range: fl
         di0, dj0 = -w + k * a, -w + k * b
         ni, nj = min(k, w - di0 + 1), min(k, w - dj0 + 1)
         sc = score_shifts(fine, rows[t : t + 1], cols[t : t + 1], di0, dj0, ni, nj, 1)
+        sc = sc - tie * ((di0 + np.arange(ni))[None, :, None] ** 2
+                         + (dj0 + np.arange(nj))[None, None, :] ** 2) - ang_pen[t]
         _, aa, bb = np.unravel_index(int(np.argmax(sc)), sc.shape)
         if sc[0, aa, bb] > best[0]:
             best = (float(sc[0, aa, bb]), thetas[t], (di0 + aa) * res, (dj0 + bb) * res)

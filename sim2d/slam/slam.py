@@ -63,6 +63,8 @@ class SlamOptions:
         Scan-to-map window for every update.
     min_tracking_inliers : float
         Below this inlier fraction the match is ignored and odometry is used.
+    tracking_range_margin_m : float
+        Tracking ignores returns beyond ``range_max - tracking_range_margin_m``.
     motion_noise_m_per_m, motion_noise_rad_per_rad, motion_noise_rad_per_m : float
         Odometry noise growth (standard deviations) for the tracking filter.
     motion_noise_floor_m, motion_noise_floor_rad : float
@@ -71,6 +73,9 @@ class SlamOptions:
         Inflation of the scan matcher's covariance before it is fused with the
         odometry prediction (the matcher is overconfident). The fusion keeps
         odometry along directions the scan does not constrain (a corridor).
+    match_sigma_floor_m, match_sigma_floor_rad : float
+        Added to the match's standard deviations: its errors are systematic
+        (map built from its own estimates), not independent per point.
     odometry_sigma_m, odometry_sigma_rad : float
         Standard deviation of the edge between consecutive keyframes.
     closure : MatchOptions
@@ -116,12 +121,15 @@ class SlamOptions:
     keyframe_angle_rad: float = 0.2
     tracking: MatchOptions = field(default_factory=MatchOptions)
     min_tracking_inliers: float = 0.5
+    tracking_range_margin_m: float = 0.4
     motion_noise_m_per_m: float = 0.05
     motion_noise_rad_per_rad: float = 0.05
     motion_noise_rad_per_m: float = 0.03
     motion_noise_floor_m: float = 0.002
     motion_noise_floor_rad: float = 0.002
     match_covariance_scale: float = 4.0
+    match_sigma_floor_m: float = 0.02
+    match_sigma_floor_rad: float = 0.01
     odometry_sigma_m: float = 0.02
     odometry_sigma_rad: float = 0.01
     closure: MatchOptions = field(
@@ -206,6 +214,12 @@ class Slam:
     loop_closures : list of LoopClosure
         Every hypothesis tested, accepted or not.
     landmark_map : LandmarkMap
+    last_match : MatchResult or None
+        The latest tracking match (diagnostics).
+    last_prediction : (3,) ndarray or None
+        The latest odometry prediction (diagnostics).
+    n_tracking_failures, n_rebuilds : int
+        Updates that fell back to odometry; grid rebuilds after closures.
     """
 
     def __init__(self, options: SlamOptions | None = None) -> None:
@@ -220,6 +234,7 @@ class Slam:
         self.n_tracking_failures = 0
         self.n_rebuilds = 0
         self.last_match: MatchResult | None = None
+        self.last_prediction: np.ndarray | None = None
         self._pose = np.zeros(3)
         self._cov = np.diag([1e-6, 1e-6, 1e-6])
         self._prev_odom: np.ndarray | None = None
@@ -281,7 +296,13 @@ class Slam:
         self._prev_odom = odom.copy()
         self._travelled += float(np.hypot(delta[0], delta[1]))
         predicted = compose(self._pose, delta)
-        pts = scan.points()
+        self.last_prediction = predicted
+        # Returns near the maximum range come and go with the noise, and the map
+        # has them only from nearer keyframes: they bias the match (a drag).
+        r = np.asarray(scan.ranges, dtype=float)
+        keep = scan.valid() & (r <= scan.range_max - opt.tracking_range_margin_m)
+        a = scan.angles[keep]
+        pts = np.stack([r[keep] * np.cos(a), r[keep] * np.sin(a)], axis=1)
         m = match_scan(self._likelihood(), pts, predicted, options=opt.tracking)
         self.last_match = m
         dist = float(np.hypot(delta[0], delta[1]))
@@ -293,7 +314,9 @@ class Slam:
             # One Kalman step fusing prediction and match (both absolute poses).
             innovation = m.pose - predicted
             innovation[2] = float(wrap_angle(innovation[2]))
-            S = P + opt.match_covariance_scale * m.covariance
+            R = opt.match_covariance_scale * m.covariance + np.diag(
+                [opt.match_sigma_floor_m**2] * 2 + [opt.match_sigma_floor_rad**2])
+            S = P + R
             K = P @ np.linalg.inv(S)
             pose = predicted + K @ innovation
             pose[2] = float(wrap_angle(pose[2]))

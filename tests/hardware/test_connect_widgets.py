@@ -111,3 +111,15 @@ def test_estop_button_stops_and_release_button_restores(hw):
     finally:
         base.close()
         emu.stop()
+
+
+def test_module_cli_probe_and_errors(capsys):
+    from sim2d.hardware.__main__ import main
+
+    with Emulator.motors() as emu:
+        assert main(["probe", emu.port_name]) == 0
+    assert "motors {1: 1060, 2: 1060}" in capsys.readouterr().out
+    assert main(["probe", "/dev/ttyNOPE3"]) == 2
+    assert "no such serial port" in capsys.readouterr().err
+    assert main(["emulator", "--seconds", "0.05"]) == 0
+    assert capsys.readouterr().out.startswith("/dev/")

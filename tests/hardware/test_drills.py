@@ -71,3 +71,23 @@ def test_bad_drill_inputs():
         SquareOptions(side_m=0)
     with pytest.raises(WorkbenchError, match="goal_xy"):
         navigate_to(object(), (np.nan, 0.0))
+
+
+def test_estop_click_ends_a_background_drill(hw):
+    from sim2d.hardware.drills import in_background
+    from sim2d.hardware.errors import EmergencyStopError
+    from sim2d.hardware.widgets import EStopPanel
+
+    emu, base = hw.make("opencr")
+    try:
+        panel = EStopPanel(base)
+        job = in_background(drive_square, base, options=QUICK)
+        assert hw.wait_until(lambda: base.status()["command"][0] > 0, 2.0)
+        panel.stop_button.click()  # handled now: the cell is not blocked by the drill
+        with pytest.raises(EmergencyStopError):
+            job.result(timeout=5.0)
+        assert emu.device(200).get("motor_torque_enable") == 0
+        assert base.status()["command"] == (0.0, 0.0)
+    finally:
+        base.close()
+        emu.stop()

@@ -283,9 +283,21 @@ def test_skipped_files_are_listed_in_the_status(tmp_path):
         a.close()
 
 
-def test_a_second_labeler_on_the_same_file_is_told(app):
-    with pytest.raises(WorkbenchError, match="already open"):
-        Labeler([np.zeros((120, 160, 3), np.uint8)] * 4, app.session.path)
+def test_rerunning_the_cell_replaces_the_earlier_labeler_of_the_file(app):
+    again = Labeler([np.zeros((120, 160, 3), np.uint8)] * 4, app.session.path)
+    try:
+        assert app.session.closed and not again.session.closed
+        again.canvas.dispatch({"event": "box_add", "box": {"x": 1, "y": 1, "w": 9, "h": 9}})
+        assert len(again.session.boxes(0)) == 1
+    finally:
+        again.close()
+
+
+def test_a_labeler_on_a_file_another_session_holds_is_told(tmp_path):
+    frames = [np.zeros((20, 20, 3), np.uint8)]
+    with LabelSession(tmp_path / "s.json", frames):
+        with pytest.raises(WorkbenchError, match="already open"):
+            Labeler(frames, tmp_path / "s.json")
 
 
 def test_canvas_image_is_a_data_url():
@@ -293,5 +305,13 @@ def test_canvas_image_is_a_data_url():
     c.set_image(np.zeros((7, 9, 3), np.uint8))
     assert (c.image_width, c.image_height) == (9, 7)
     assert c.image_src.startswith("data:image/jpeg;base64,")
+    big = np.zeros((300, 500, 3), np.uint8)
+    c.set_image(big, max_side_px=100)
+    assert (c.image_width, c.image_height) == (500, 300)  # coordinates stay in frame pixels
+    import base64
+
+    import cv2
+    data = base64.b64decode(c.image_src.split(",", 1)[1])
+    assert cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR).shape[:2] == (60, 100)
     with pytest.raises(WorkbenchError, match="fmt must be"):
         encode_image(np.zeros((2, 2, 3), np.uint8), fmt="gif")

@@ -314,6 +314,27 @@ def test_the_labeler_works_in_voila(voila):
                                 what="the box drawn in Voila to be saved")
                 x, y, w, h = doc["annotations"][0]["bbox"]
                 assert abs(x - 30) < 3 and abs(w - 60) < 3 and abs(h - 80) < 3
+                # zoom in with "+" (about the canvas centre) and draw where the zoom maps
+                page.keyboard.press("+")
+                cw, ch = canvas.evaluate("c => [c.width, c.height]")
+                z, base = 1.25, cw / 320.0
+
+                def at_zoomed(x, y):
+                    bb = canvas.bounding_box()
+                    css = bb["width"] / cw
+                    cx = x * base * z + cw / 2 * (1 - z)
+                    cy = y * base * z + ch / 2 * (1 - z)
+                    return bb["x"] + cx * css, bb["y"] + cy * css
+                page.mouse.move(*at_zoomed(150, 100))
+                page.mouse.down()
+                page.mouse.move(*at_zoomed(200, 160), steps=5)
+                page.mouse.up()
+                doc = _wait_for(lambda: len((d := _read(labels))["annotations"]) == 2 and d,
+                                what="the box drawn while zoomed")
+                x, y, w, h = doc["annotations"][1]["bbox"]
+                assert abs(x - 150) < 2 and abs(y - 100) < 2 and abs(w - 50) < 2
+                assert abs(h - 60) < 2
+                page.keyboard.press("0")
                 page.keyboard.press("n")
                 _wait_for(lambda: _read(labels)["workbench_session"]["last_frame"] == 1,
                           what="n to go to the next frame")

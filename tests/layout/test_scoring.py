@@ -54,3 +54,21 @@ def test_structured_svm_learns_to_pick_the_lowest_loss_candidate():
     fit = train_scorer(feats, losses, c=10.0, epochs=200)
     picked = [lo[np.argmax(fit.score(f))] for f, lo in zip(feats, losses)]
     assert np.mean(picked) < 0.15  # random picking would average about 2.0
+
+
+def test_fused_feature_kernel_equals_labels_then_features():
+    from workbench.layout.candidates import (
+        candidate_features_fast,
+        generate_candidates,
+        label_grid,
+    )
+
+    o = ScoringOptions(grid_w=16, grid_h=12)
+    vp = np.array([[0.02, 1.0, 0.0], [1.0, -0.05, 0.001], [150.0, 110.0, 1.0]])
+    c = generate_candidates(vp, 320, 240)
+    xy = grid_points(320, 240, o)
+    rng = np.random.default_rng(0)
+    ch = grid_channels(rng.dirichlet(np.ones(6), size=(24, 32)), rng.random((24, 32, 4)), o)
+    slow = candidate_features(label_grid(vp, c.params, xy), ch, (12, 16))
+    fast = candidate_features_fast(vp, c.params, xy, ch, (12, 16))
+    np.testing.assert_allclose(fast, slow, rtol=1e-4, atol=1e-6)

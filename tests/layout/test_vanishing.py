@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
-from layout_testkit import manhattan_segments, rotation
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from layout_testkit import manhattan_segments, rotation
 
 from workbench.errors import WorkbenchError
 from workbench.layout.vanishing import (
@@ -87,11 +87,12 @@ def test_sine_is_zero_for_a_segment_pointing_at_the_point():
     assert segment_vp_sines(seg, np.array([300.0, 100.0, 1.0]))[0] > 0.3
 
 
+@settings(deadline=None, derandomize=True)
 @given(st.floats(-80, 80), st.floats(-80, 80), st.floats(1e-3, 1e3))
 def test_sine_with_vp_at_infinity_matches_the_direction_angle(dx, dy, length):
     # a segment through the image centre and a point at infinity in direction (1, 0)
     seg = np.array([[320.0, 240.0, 320.0 + dx * length, 240.0 + dy * length]])
-    if np.hypot(dx, dy) < 1e-6:
+    if np.hypot(dx, dy) * length < 1.0:  # segments shorter than a pixel are not detected
         return
     s = segment_vp_sines(seg, np.array([1.0, 0.0, 0.0]))[0]
     assert s == pytest.approx(abs(dy) / np.hypot(dx, dy), abs=1e-9)

@@ -136,3 +136,19 @@ def test_bad_fov_raises():
         Camera.from_fov(64, 48, 180.0)
     with pytest.raises(WorkbenchError, match="points_world"):
         Camera.from_fov(64, 48, 60.0).project(np.zeros((3, 2)))
+
+
+def test_ray_directions_have_unit_camera_depth_and_hit_the_unprojected_points():
+    cam = Camera.from_fov(64, 48, 70.0, position=(1.0, 2.0, 1.5), yaw=0.4, pitch=-0.2)
+    px = np.array([[0.0, 0.0], [31.5, 20.0], [64.0, 48.0]])
+    d = cam.ray_directions(px)
+    np.testing.assert_allclose((d @ cam.R.T)[:, 2], 1.0)
+    np.testing.assert_allclose(cam.center + 2.5 * d, cam.unproject(px, [2.5, 2.5, 2.5]))
+
+
+def test_with_pose_keeps_the_intrinsics():
+    cam = Camera.michigan(0.0, 0.0, 0.0)
+    moved = cam.with_pose(position=(3.0, 1.0, 0.47), yaw=1.0)
+    assert (moved.fx, moved.cx, moved.width) == (cam.fx, cam.cx, cam.width)
+    assert moved.position == (3.0, 1.0, 0.47) and moved.yaw == 1.0 and moved.pitch == 0.0
+    np.testing.assert_allclose(moved.P[:, :3], moved.K @ moved.R)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from workbench.annotation import FACE_CODES, LayoutAnnotation, Sample
 from workbench.errors import WorkbenchError
@@ -253,10 +255,6 @@ def test_shade_finishes_a_ground_truth_rendering_with_the_same_bytes():
         Renderer(plan, rng=3).shade(r.render(c, shade=False))
 
 
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-
 @settings(max_examples=25, deadline=None)
 @given(x=st.floats(0.2, 3.8), y=st.floats(0.2, 2.8), z=st.floats(0.2, 2.4),
        yaw=st.floats(-math.pi, math.pi), pitch=st.floats(-1.0, 1.0),
@@ -279,3 +277,25 @@ def test_visible_fractions_are_fractions(x, y, yaw, state):
         assert 0.0 < b.visible_fraction <= 1.0
         assert b.partial == (b.visible_fraction < 0.99 or b.extra["truncated"])
         assert 0 <= b.x and b.x + b.w <= 96 + 1e-9 and 0 <= b.y and b.y + b.h <= 72 + 1e-9
+
+
+def test_door_halved_by_the_image_border_has_visible_fraction_one_half():
+    # the right border of a 60 degree view turned 30 degrees left passes through the
+    # door's centre line, so half of its surface is in view
+    out = render(door_room(), cam(0.5, 1.5, yaw=math.radians(30)), rng=0, shade=False)
+    (box,) = out.boxes
+    assert box.visible_fraction == pytest.approx(0.5, abs=0.01)
+    assert box.partial and box.extra["truncated"]
+
+
+@pytest.mark.parametrize("pose, expected", [
+    (dict(x=0.3, y=1.5, z=1.3, hfov=100.0), 0),               # four corners of the far wall
+    (dict(x=0.3, y=1.5, z=1.3, pitch=-0.5, hfov=60.0), 1),    # looking down: no ceiling
+    (dict(x=0.3, y=1.5, z=1.3, pitch=0.5, hfov=60.0), 2),     # looking up: no floor
+    (dict(x=0.3, y=1.5, z=1.3, hfov=30.0, w=60, h=160), 6),  # tall view of the far wall
+    (dict(x=2.0, y=1.5, z=1.3, yaw=math.radians(38), hfov=40.0, w=60, h=160), 5),  # corner
+    (dict(x=2.0, y=1.5, z=1.3, yaw=math.radians(38), hfov=40.0), 10),  # corner, no floor
+])
+def test_lsun_room_type_of_rendered_views(pose, expected):
+    out = render(room(), cam(**{"w": 160, "h": 120, **pose}), rng=0, shade=False)
+    assert out.layout.room_type == expected

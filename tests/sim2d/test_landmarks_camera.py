@@ -92,3 +92,44 @@ def test_ocr_reads_a_plate():
     plate[:] = (30, 60, 140)
     cv2.putText(plate, "Room 3", (15, 42), cv2.FONT_HERSHEY_SIMPLEX, 1.2, (255, 255, 255), 2)
     assert read_text(plate, (0, 0, 200, 60)) == "Room 3"
+
+
+def test_camera_frames_and_missing_model_message_in_a_run(monkeypatch):
+    pytest.importorskip("workbench.scene.render")
+    import workbench.acf as acf
+    from sim2d.camera import CameraOptions
+    from sim2d.runner import RunOptions, run
+    from workbench.errors import WorkbenchError
+
+    def missing(*a, **k):
+        raise WorkbenchError("detector file not found", path="default.npz")
+
+    monkeypatch.setattr(acf, "load_detector", missing, raising=False)
+    opts = RunOptions(slam=False, camera=CameraOptions(rate_hz=2.5, width=160, height=120))
+    res = run("house", "wander", seconds=2.0, seed=0, options=opts)
+    assert res.camera_frames == 5
+    assert res.landmark_observations == 0
+    assert any("landmarks off" in m for m in res.messages)
+
+
+def test_oracle_detector_locates_a_door_seen_down_the_corridor():
+    pytest.importorskip("workbench.scene.render")
+    from sim2d.camera import SimCamera
+    from sim2d.landmarks_camera import OracleDetector
+    from sim2d.lidar import Lidar, LidarOptions
+    from sim2d.world import World
+    from workbench.scene.worlds import house
+
+    plan = house()
+    cam = SimCamera(plan)
+    lidar = Lidar(World(plan).edges, options=LidarOptions(noise_sigma_m=0.0))
+    pose = (4.5, 5.5, -0.45)  # looking at the open door of Room 2, centred at (7.5, 4.0)
+    image = cam.capture(pose)
+    assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+    lc = LandmarkCamera(cam.camera.fx, cam.camera.cx, detector=OracleDetector(cam))
+    doors = [o for o in lc.observe(image, lidar.scan(pose)) if o.kind == "door"]
+    assert doors
+    o = doors[0]
+    a = pose[2] + o.bearing_rad
+    xy = np.array(pose[:2]) + o.range_m * np.array([np.cos(a), np.sin(a)])
+    assert np.hypot(*(xy - [7.5, 4.0])) < 0.5  # within the door's half width

@@ -27,6 +27,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "reproduce",
     "sim",
     "layout",
+    "label",
+    "detector",
 )
 
 

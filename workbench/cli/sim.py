@@ -41,6 +41,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--spawn", default=None, help="spawn pose 'x,y,yaw' (metres, radians)")
     p.add_argument("--camera-hz", type=float, default=0.0,
                    help="camera + detector rate, Hz (0 = off, the default)")
+    p.add_argument("--detector", default=None,
+                   help="detector model .npz for the camera landmarks (default: the shipped "
+                        "model), or 'oracle' for the renderer's ground-truth boxes (an "
+                        "ablation, not a detection result)")
     p.add_argument("--no-slam", action="store_true",
                    help="use wheel odometry as the estimate (wander only)")
     p.add_argument("--no-html", action="store_true", help="skip the static 3D scene.html")
@@ -69,8 +73,13 @@ def run(args: argparse.Namespace) -> int:
 
     options = RunOptions(camera=CameraOptions(rate_hz=args.camera_hz),
                          slam=not args.no_slam, spawn=_spawn(args.spawn))
+    detector = args.detector
+    if detector not in (None, "oracle"):
+        from workbench.acf import load_detector
+
+        detector = load_detector(detector)
     result = run_sim(args.world, args.task, args.seconds, args.seed, goal=args.goal,
-                     options=options)
+                     options=options, detector=detector)
     paths = write_outputs(result, args.out, html=not args.no_html)
     metrics = json.loads(paths["metrics_json"].read_text(encoding="utf-8"))
     for m in result.messages:

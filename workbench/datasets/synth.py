@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.annotation import Annotation, Sample
+from workbench.annotation import Annotation, Box, Sample
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.scene._generators import look_at_yaw, random_corridor, random_room
@@ -363,8 +363,9 @@ class SynthDataset(Dataset):
                                "visible_fraction": box.visible_fraction,
                                "partial": box.partial, "accepted": bool(accept(box))}
         crop = self.options.get("crop", 0)
-        if crop and box is not None:
-            cam = _crop_camera(cam, box, crop, rng)
+        if crop:  # around the aimed object, or the image centre if none was found
+            centre = Box(cam.width / 2 - 1, cam.height / 2 - 1, 2, 2, "none")
+            cam = _crop_camera(cam, box if box is not None else centre, crop, rng)
         self._renderers[("aimed", i, int(seeds[0]))] = renderer
         while len(self._renderers) > 2:
             self._renderers.popitem(last=False)

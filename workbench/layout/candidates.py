@@ -260,6 +260,31 @@ def label_grid(vp_image: np.ndarray, params: np.ndarray, xy: np.ndarray) -> np.n
                              ang_p, codes, np.uint8(FACE_CODES["middle"]))
 
 
+def candidate_features_fast(vp_image: np.ndarray, params: np.ndarray, xy: np.ndarray,
+                            channels: np.ndarray, grid_shape: tuple[int, int]) -> np.ndarray:
+    """:func:`~workbench.layout.scoring.candidate_features` of :func:`label_grid`, fused.
+
+    Same result (up to float rounding) without the ``(C, P)`` label array; used at
+    recovery time where all candidates are scored.
+    """
+    from workbench.layout._kernels import features_kernel
+
+    e = _depth_point(vp_image)
+    lines = box_lines(vp_image, params)
+    corners = _corners(lines)
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    rel = xy - e
+    ang_p = np.arctan2(rel[:, 1], rel[:, 0])
+    cr = corners - e
+    ang_c = np.ascontiguousarray(np.arctan2(cr[..., 1], cr[..., 0]))
+    codes = np.array([FACE_CODES["right"], FACE_CODES["floor"], FACE_CODES["left"],
+                      FACE_CODES["ceiling"]], np.uint8)
+    return features_kernel(np.ascontiguousarray(lines), ang_c, np.asarray(e, np.float64), xy,
+                           ang_p, codes, np.uint8(FACE_CODES["middle"]),
+                           np.ascontiguousarray(channels, np.float64), int(grid_shape[0]),
+                           int(grid_shape[1]), np.arange(7, 11))
+
+
 def face_polygons(vp_image: np.ndarray, params: np.ndarray, width: int, height: int
                   ) -> dict[str, np.ndarray]:
     """Polygons of the visible faces of one candidate, clipped to the image.

@@ -137,7 +137,8 @@ def detect_lines(image: np.ndarray, *, options: LineOptions | None = None) -> Li
     """
     opts = options or LineOptions()
     if opts.method not in ("auto", "lsd", "hough"):
-        raise WorkbenchError(f"LineOptions.method must be 'auto', 'lsd' or 'hough', got {opts.method!r}")
+        raise WorkbenchError("LineOptions.method must be 'auto', 'lsd' or 'hough', "
+                             f"got {opts.method!r}")
     image = np.asarray(image)
     if image.ndim == 3 and image.shape[2] == 3:
         gray = cv2.cvtColor(np.ascontiguousarray(image, dtype=np.uint8), cv2.COLOR_RGB2GRAY)

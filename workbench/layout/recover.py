@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -22,6 +22,7 @@ from workbench.imageio import as_rgb_uint8
 from workbench.layout.candidates import (
     _corners,
     box_lines,
+    candidate_features_fast,
     face_polygons,
     generate_candidates,
     label_grid,
@@ -30,7 +31,7 @@ from workbench.layout.lines import detect_lines
 from workbench.layout.model_io import LayoutModel, load_model
 from workbench.layout.options import LayoutOptions
 from workbench.layout.scoring import (
-    candidate_features,
+    BOUNDARY_CHANNELS,
     grid_channels,
     grid_points,
     resize_channels,
@@ -150,13 +151,16 @@ def surface_confidences(ctx: SurfaceContext, model: LayoutModel,
     return pixel_confidences(ctx, probas)
 
 
-def _score(vp_image, params, xy, channels, model, opts_grid):
-    chunk = opts_grid.chunk
+def _score(vp_image, params, xy, channels, model, opts_grid, boundary_scale=1.0):
     out = np.empty(len(params))
-    for i in range(0, len(params), chunk):
-        lab = label_grid(vp_image, params[i:i + chunk], xy)
-        out[i:i + chunk] = model.scorer.score(candidate_features(
-            lab, channels, (opts_grid.grid_h, opts_grid.grid_w)))
+    shape = (opts_grid.grid_h, opts_grid.grid_w)
+    nb = len(BOUNDARY_CHANNELS)
+    for i in range(0, len(params), opts_grid.chunk):
+        feats = candidate_features_fast(vp_image, params[i:i + opts_grid.chunk], xy, channels,
+                                        shape)
+        if boundary_scale != 1.0:
+            feats[:, -nb:] *= boundary_scale
+        out[i:i + opts_grid.chunk] = model.scorer.score(feats)
     return out
 
 
@@ -298,7 +302,19 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     cands = generate_candidates(vps.vp_image, w, h, options=opts.candidates)
     xy = grid_points(w, h, opts.scoring)
     channels = grid_channels(conf_small, ctx.line_maps, opts.scoring)
-    scores = _score(vps.vp_image, cands.params, xy, channels, model, opts.scoring)
+    cf = max(1, int(opts.scoring.coarse_factor))
+    if cf > 1 and len(cands) > opts.scoring.n_fine:
+        coarse = replace(opts.scoring, grid_w=max(4, opts.scoring.grid_w // cf),
+                         grid_h=max(4, opts.scoring.grid_h // cf))
+        s_coarse = _score(vps.vp_image, cands.params, grid_points(w, h, coarse),
+                          grid_channels(conf_small, ctx.line_maps, coarse), model, coarse,
+                          boundary_scale=1.0 / cf)
+        keep = np.argsort(-s_coarse, kind="stable")[: opts.scoring.n_fine]
+        scores = np.full(len(cands), -np.inf)
+        scores[keep] = _score(vps.vp_image, cands.params[keep], xy, channels, model,
+                              opts.scoring)
+    else:
+        scores = _score(vps.vp_image, cands.params, xy, channels, model, opts.scoring)
     timings["scoring"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -312,7 +328,7 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     for i in order[: opts.top_k]:
         if len(top) >= opts.top_k:
             break
-        if np.allclose(cands.params[i], refined):
+        if np.allclose(cands.params[i], refined) or not np.isfinite(scores[i]):
             continue
         top.append(RankedCandidate(cands.params[i], cands.corners[i], float(scores[i])))
     faces = face_polygons(vps.vp_image, refined, w, h)

@@ -60,11 +60,20 @@ class ScoringOptions:
         Default 64 x 48.
     chunk : int
         Candidates per vectorised block (bounds memory). Default 1024.
+    coarse_factor : int
+        At recovery, all candidates are first scored on a grid this many times
+        coarser (boundary features rescaled to the fine grid's band width), and
+        only the best ``n_fine`` are re-scored on the full grid. 1 disables it.
+        Default 2.
+    n_fine : int
+        Candidates re-scored on the full grid. Default 96.
     """
 
     grid_w: int = 64
     grid_h: int = 48
     chunk: int = 1024
+    coarse_factor: int = 2
+    n_fine: int = 96
 
 
 def resize_channels(arr: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:

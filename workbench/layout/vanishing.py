@@ -282,7 +282,8 @@ def estimate_vanishing_points(
     >>> f, pp = 300.0, np.array([160.0, 120.0])
     >>> rng = np.random.default_rng(0)
     >>> c, s = np.cos(0.5), np.sin(0.5)
-    >>> d_true = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    >>> ry = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    >>> d_true = ry @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
     >>> segs = []
     >>> for k in range(3):
     ...     for _ in range(10):

@@ -24,12 +24,13 @@ image and, computed from the same ray casting,
   in: the smallest :class:`~workbench.scene.plan.Room` of the plan whose polygon
   contains the camera, taken as its bounding rectangle in the plan's Manhattan frame
   (exact for box rooms; for a corridor room it is the corridor segment); without
-  rooms, the bounding rectangle of the plan.
+  rooms, the bounding rectangle of the plan. ``room_type`` is its LSUN type
+  (:func:`lsun_room_type`).
 * ``boxes`` -- one :class:`~workbench.annotation.Box` per door (``door``), text plate
   (``text``) and sign (``sign``) seen by at least ``min_visible_px`` pixels: the
   projection of the full object clipped to the image, with ``visible_fraction`` =
   (unoccluded / all pixels of the object inside the image, from the instance and
-  depth buffers) x (projected area inside the image / full projected area), and
+  depth buffers) x (share of the object's surface inside the viewing frustum), and
   ``partial`` when that is below 0.99 or the object is truncated by the border.
 
 References
@@ -44,7 +45,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -74,6 +75,8 @@ __all__ = [
     "manhattan_frame",
     "wall_face",
     "check_camera",
+    "lsun_room_type",
+    "LSUN_TYPES",
 ]
 
 #: Realism levels: ``fast`` (textures and lights) and ``full`` (plus exposure and
@@ -380,6 +383,11 @@ class Renderer:
     realism : str, optional
         Shortcut overriding ``options.realism``.
 
+    Notes
+    -----
+    The geometry is built from ``plan`` once; after changing the plan, build a new
+    renderer.
+
     Examples
     --------
     >>> r = Renderer(FloorPlan.box_room(8.0, 6.0), rng=0, realism="fast")
@@ -395,7 +403,7 @@ class Renderer:
         plan.validate()
         opts = options or RenderOptions()
         if realism is not None:
-            opts = RenderOptions(**{**opts.__dict__, "realism": realism})
+            opts = replace(opts, realism=realism)
         self.plan = plan
         self.options = opts
         rng = np.random.default_rng(rng)
@@ -695,18 +703,17 @@ class Renderer:
             if visible < self.options.min_visible_px:
                 continue
             corners = np.array([o[k], o[k] + e1[k], o[k] + e1[k] + e2[k], o[k] + e2[k]])
-            full, behind = _project_clipped(camera, corners)
-            a_full = _polygon_area(full)
+            full, _ = _project_clipped(camera, corners)
             img_poly = _clip_to_rect(full, W, H)
-            a_in = _polygon_area(img_poly)
-            if a_full <= 0 or a_in <= 0 or len(img_poly) < 3:
+            if len(img_poly) < 3 or _polygon_area(img_poly) <= 0:
                 continue
-            x0, y0 = img_poly.min(axis=0)
-            x1, y1 = img_poly.max(axis=0)
+            x0, y0 = np.maximum(img_poly.min(axis=0), 0.0)
+            x1, y1 = np.minimum(img_poly.max(axis=0), (W, H))
             if x1 - x0 < 1 or y1 - y0 < 1:
                 continue
-            truncated = behind or a_in < 0.999 * a_full
-            vf = (visible / max(inside, 1)) * min(1.0, a_in / a_full)
+            in_view = _frustum_fraction(camera, corners)
+            truncated = in_view < 0.999
+            vf = (visible / max(inside, 1)) * in_view
             vx0, vy0, vx1, vy1 = (int(v) for v in vis[k])
             extra = {"instance_id": int(it["code"]), "index": it["index"],
                      "truncated": bool(truncated),
@@ -794,7 +801,49 @@ class Renderer:
             dirs.append(np.array([d[0], d[1], 0.0]))
         vp = camera.vanishing_points(np.array(dirs))
         return LayoutAnnotation(polygons=polygons, corners=corners, fields=fields,
-                                label_map=faces, vp=vp, focal=float(camera.fx))
+                                label_map=faces, room_type=lsun_room_type(polygons, W, H),
+                                vp=vp, focal=float(camera.fx))
+
+
+#: LSUN room-layout types (Zhang et al. 2016's toolkit, ``type(k).region``) by the faces
+#: they show; the toolkit's region numbers are Hedau's (1 floor, 2 middle, 3 right, 4 left,
+#: 5 ceiling). Mirror images (``left`` for ``right``) have the same type.
+LSUN_TYPES: dict[frozenset, int] = {
+    frozenset(f): t for t, f in enumerate([
+        ("floor", "middle", "right", "left", "ceiling"), ("floor", "middle", "right", "left"),
+        ("middle", "right", "left", "ceiling"), ("middle", "right", "ceiling"),
+        ("floor", "middle", "right"), ("floor", "middle", "right", "ceiling"),
+        ("floor", "middle", "ceiling"), ("middle", "right", "left"), ("middle", "ceiling"),
+        ("floor", "middle"), ("middle", "right")])
+}
+
+
+def lsun_room_type(polygons: dict[str, np.ndarray], width: int, height: int, *,
+                   min_area_frac: float = 0.002) -> int | None:
+    """The LSUN room-layout type (0..10) of a box layout, or None if it has none.
+
+    Faces smaller than ``min_area_frac`` of the image are not counted. With no
+    ``middle`` face but both side walls (a view into a corner), the left wall plays
+    the middle one, as in LSUN's two-wall types.
+
+    Examples
+    --------
+    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]])
+    >>> lsun_room_type({"floor": sq, "middle": sq + [0, 10]}, 10, 20)
+    9
+    >>> lsun_room_type({"middle": sq, "left": sq + [10, 0]}, 20, 10)   # mirror of type 10
+    10
+    """
+    seen = {k for k, p in polygons.items()
+            if _polygon_area(p) >= min_area_frac * width * height}
+    if "middle" not in seen and {"left", "right"} <= seen:
+        seen = (seen - {"left"}) | {"middle"}
+    mirror = {"left": "right", "right": "left"}
+    for faces in (seen, {mirror.get(f, f) for f in seen}):
+        t = LSUN_TYPES.get(frozenset(faces))
+        if t is not None:
+            return t
+    return None
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -822,6 +871,47 @@ def _project_clipped(camera: Camera, corners_world: np.ndarray) -> tuple[np.ndar
     return uv, behind
 
 
+def _frustum_fraction(camera: Camera, corners_world: np.ndarray) -> float:
+    """Share of a planar polygon's surface area (in the world, not in the image) that
+    lies inside the camera's viewing frustum (the image borders and the near plane)."""
+    pc = camera.to_camera(corners_world)
+    W, H = camera.width, camera.height
+    # half-spaces a . p >= 0 in camera coordinates
+    planes = np.array([[camera.fx, 0.0, camera.cx], [-camera.fx, 0.0, W - camera.cx],
+                       [0.0, camera.fy, camera.cy], [0.0, -camera.fy, H - camera.cy]])
+    poly = list(pc)
+    for a in planes:
+        out = []
+        for k in range(len(poly)):
+            p, q = poly[k], poly[(k + 1) % len(poly)]
+            dp, dq = float(a @ p), float(a @ q)
+            if dp >= 0:
+                out.append(p)
+            if (dp >= 0) != (dq >= 0):
+                out.append(p + dp / (dp - dq) * (q - p))
+        poly = out
+        if not poly:
+            return 0.0
+    out = []
+    for k in range(len(poly)):
+        p, q = poly[k], poly[(k + 1) % len(poly)]
+        if p[2] >= _NEAR_M:
+            out.append(p)
+        if (p[2] >= _NEAR_M) != (q[2] >= _NEAR_M):
+            out.append(p + (_NEAR_M - p[2]) / (q[2] - p[2]) * (q - p))
+    if len(out) < 3:
+        return 0.0
+    return min(1.0, _area3d(np.array(out)) / max(_area3d(pc), 1e-12))
+
+
+def _area3d(poly: np.ndarray) -> float:
+    """Area of a planar polygon ``(N, 3)``."""
+    c = np.zeros(3)
+    for k in range(len(poly)):
+        c += np.cross(poly[k], poly[(k + 1) % len(poly)])
+    return float(np.linalg.norm(c)) / 2.0
+
+
 def _clip_to_rect(poly: np.ndarray, W: float, H: float) -> np.ndarray:
     """Sutherland-Hodgman clipping of a polygon ``(N, 2)`` to ``[0, W] x [0, H]``."""
     pts = [tuple(p) for p in np.asarray(poly, float)]
@@ -838,7 +928,9 @@ def _clip_to_rect(poly: np.ndarray, W: float, H: float) -> np.ndarray:
                 out.append(a)
             if ina != inb:
                 f = (bound - a[axis]) / (b[axis] - a[axis])
-                out.append((a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])))
+                p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+                p[axis] = bound  # exactly on the border, whatever the rounding
+                out.append((p[0], p[1]))
         pts = out
     return np.array(pts, float).reshape(-1, 2)
 

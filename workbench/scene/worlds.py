@@ -10,7 +10,7 @@ y north), saved and loaded as JSON with :meth:`FloorPlan.save` / :meth:`FloorPla
     furniture in the rooms (the Gazebo world of thesis 6.4.1).
 ``corridor-loop``
     A rectangular loop of 2 m wide corridors round a closed block: long, similar
-    looking walls with regularly spaced closed doors. Odometry drift accumulates
+    looking walls with regularly spaced closed doors and pilasters. Odometry drift accumulates
     over a lap, so the robot must recognise where it started (loop closure); the
     door plates carry distinct numbers and serve as landmarks (thesis 4.6).
 ``turtlebot3-world``
@@ -171,8 +171,21 @@ def corridor_loop(*, width_m: float = 20.0, depth_m: float = 12.0,
             number += 1
     signs = [Sign(0, W / 2, "exit", side=1), Sign(2, W / 2, "arrow-left", side=1,
                                                     color=(20, 60, 150))]
-    clutter = [Clutter((W - c / 2, D / 2), (0.5, 0.5, 0.9), material="metal",
-                       color=(70, 100, 70))]
+    # pilasters on the outer walls every 3 m: the corridors look alike (a LIDAR alone
+    # cannot tell them apart), but a flat 20 m corridor would also defeat scan matching
+    clutter = []
+    for x in np.arange(3.0, W - 1.0, 3.0):
+        clutter.append(Clutter((float(x), 0.125), (0.3, 0.15, 2.6), material="concrete",
+                               color=(200, 200, 195)))
+        clutter.append(Clutter((float(W - x), D - 0.125), (0.3, 0.15, 2.6),
+                               material="concrete", color=(200, 200, 195)))
+    for y in np.arange(3.0, D - 1.0, 3.0):
+        clutter.append(Clutter((0.125, float(y)), (0.15, 0.3, 2.6), material="concrete",
+                               color=(200, 200, 195)))
+        clutter.append(Clutter((W - 0.125, float(D - y)), (0.15, 0.3, 2.6),
+                               material="concrete", color=(200, 200, 195)))
+    clutter.append(Clutter((W - c / 2, D / 2 + 1.5), (0.5, 0.5, 0.9), material="metal",
+                           color=(70, 100, 70)))
     rooms = [Room("Loop", outer)]
     return FloorPlan(walls=walls, doors=doors, plates=plates, signs=signs, clutter=clutter,
                      rooms=rooms, floor_material="carpet", name="corridor-loop").validate()

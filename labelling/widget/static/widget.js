@@ -473,6 +473,7 @@ function render({ model, el: root }) {
   model.on("change:boxes", () => { localBoxes = null; draw(); });
   model.on("change:polygons", () => { localPolys = null; draw(); });
   model.on("change:selected change:selected_polygon", draw);
+  model.on("change:revision", () => { localBoxes = null; localPolys = null; draw(); });
   model.on("change:mode change:classes change:current_class change:faces change:current_face",
     () => { renderToolbar(); draw(); });
   model.on("change:status change:frame_label", renderStatus);

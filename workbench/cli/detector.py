@@ -1,0 +1,150 @@
+"""ACF detector commands: ``train-detector``, ``detect``, ``evaluate-detector``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser(
+        "train-detector", help="train an ACF detector (doors, text plates, signs, ...)",
+        description="Train a multi-class, multi-aspect ACF detector (Dollar et al. 2014) on one "
+                    "or more data sets; writes MODEL.npz + MODEL.json.")
+    t.add_argument("--data", action="append", required=True, metavar="SPEC",
+                   help="training data spec (repeatable), e.g. synth:doors?n=900 or "
+                        "yolo:PATH?classes=door")
+    t.add_argument("--negatives", action="append", default=[], metavar="SPEC",
+                   help="images without the classes, for negatives only (repeatable)")
+    t.add_argument("--classes", required=True, help="comma-separated classes, e.g. door,text,sign")
+    t.add_argument("--prior", choices=("raw", "overlay", "prior"), default="raw",
+                   help="layout use: raw (baseline), overlay (thesis), prior (ours)")
+    t.add_argument("--stages", type=int, default=None, metavar="N",
+                   help="training stages (n_weak 32, 128, 512, 2048 -> the first N)")
+    t.add_argument("--n-weak", default=None, metavar="LIST",
+                   help="weak learners per stage, e.g. 32,128,512 (overrides --stages)")
+    t.add_argument("--object-training-size", type=int, default=None, metavar="PX",
+                   help="model window side (area-equivalent, pixels); default from the boxes")
+    t.add_argument("--n-shapes", type=int, default=None, metavar="K",
+                   help="aspect models per class (default: 1-3 from the box aspects)")
+    t.add_argument("--n-neg", type=int, default=5000, help="negatives per stage and model")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
+    t.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
+    t.add_argument("--no-progress", action="store_true")
+    t.set_defaults(func=run_train)
+
+    d = sub.add_parser(
+        "detect", help="detect doors/text/signs in images (JSON + annotated PNGs)",
+        description="Run an ACF detector on images; writes DIR/NAME.json and DIR/NAME.png "
+                    "with 'Confidence = 0.9' labels.")
+    d.add_argument("images", nargs="+", metavar="IMAGE")
+    d.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    d.add_argument("--out", required=True, metavar="DIR")
+    d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
+                   help="boxes drawn and written at or above this confidence (default 0.5)")
+    d.set_defaults(func=run_detect)
+
+    e = sub.add_parser(
+        "evaluate-detector", help="AP (VOC, COCO, MATLAB) and LAMR of a detector on a data set")
+    e.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    e.add_argument("--data", action="append", required=True, metavar="SPEC")
+    e.add_argument("--iou", type=float, default=0.5)
+    e.add_argument("--json", action="store_true", help="print JSON")
+    e.set_defaults(func=run_evaluate)
+
+
+def _load_data(specs: list[str]):
+    from workbench.datasets import load
+    from workbench.datasets.base import ListDataset
+
+    sets = [load(s) for s in specs]
+    if len(sets) == 1:
+        return sets[0]
+    index = [(k, i) for k, ds in enumerate(sets) for i in range(len(ds))]
+    anns = [sets[k].annotation(i) for k, i in index]
+    return ListDataset(anns, lambda j: sets[index[j][0]].image(index[j][1]),
+                       name="+".join(ds.name for ds in sets))
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from workbench.acf import AcfOptions, train_detector
+    from workbench.errors import WorkbenchError
+
+    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
+    base = AcfOptions()
+    n_weak = base.n_weak
+    if args.n_weak:
+        try:
+            n_weak = tuple(int(v) for v in args.n_weak.split(","))
+        except ValueError as e:
+            raise WorkbenchError(f"--n-weak must be integers like 32,128,512, got "
+                                 f"{args.n_weak!r}") from e
+    elif args.stages is not None:
+        if not 1 <= args.stages <= len(base.n_weak):
+            raise WorkbenchError(f"--stages must be in 1..{len(base.n_weak)}, got {args.stages}")
+        n_weak = base.n_weak[: args.stages]
+    opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
+                      n_shapes=args.n_shapes, n_neg=args.n_neg,
+                      n_acc_neg=max(2 * args.n_neg, base.n_acc_neg))
+    data = _load_data(args.data)
+    neg = _load_data(args.negatives) if args.negatives else None
+    det = train_detector(data, classes=classes, options=opts, prior=args.prior,
+                         progress=not args.no_progress, rng=args.seed, negatives=neg,
+                         n_jobs=args.jobs)
+    det.metadata["command"] = "workbench train-detector " + " ".join(
+        f"--data {s}" for s in args.data) + f" --classes {args.classes} --prior {args.prior}" + \
+        f" --n-weak {','.join(str(v) for v in n_weak)} --seed {args.seed}"
+    path = det.save(args.out)
+    shapes = ", ".join(f"{m.spec.label} {m.spec.model_ds[1]}x{m.spec.model_ds[0]} "
+                       f"{m.trees.n_weak} trees" for m in det.models)
+    print(f"wrote {path} ({shapes}; {det.metadata['train_seconds']} s)")
+    return 0
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    from workbench.acf import load_detector
+    from workbench.acf.viz import draw_detections
+    from workbench.fileio import atomic_write_json
+    from workbench.imageio import read_image, write_image
+
+    det = load_detector(args.model)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in args.images:
+        img = read_image(name)
+        boxes = det.detect(img, min_score=args.min_confidence)
+        stem = Path(name).stem
+        atomic_write_json(out / f"{stem}.json", {
+            "image": str(name), "width": int(img.shape[1]), "height": int(img.shape[0]),
+            "detections": [{"label": b.label, "bbox": [round(v, 2) for v in b.xywh],
+                            "confidence": round(float(b.score or 0), 4)} for b in boxes]})
+        write_image(out / f"{stem}.png", draw_detections(img, boxes))
+        print(f"{name}: {len(boxes)} detections -> {out / stem}.json/.png")
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from workbench.acf import load_detector
+    from workbench.acf.evaluate import evaluate_detector
+
+    det = load_detector(args.model)
+    data = _load_data(args.data)
+    res = evaluate_detector(det, data, iou=args.iou)
+    n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
+               for c in det.classes}
+    rows = {c: {**e.summary(), "n_boxes": n_boxes.get(c, 0)} for c, e in res.items()}
+    if args.json:
+        print(json.dumps({"model": args.model or "default", "data": args.data,
+                          "n_images": len(data), "classes": rows}, indent=1))
+    else:
+        print(f"{len(data)} images, IoU {args.iou}")
+        print(f"{'class':10s} {'boxes':>6s} {'AP voc':>7s} {'AP coco':>7s} {'AP mat':>7s} "
+              f"{'LAMR':>6s}")
+        for c, r in rows.items():
+            def f(v):
+                return "   n/a" if v is None else f"{v:7.3f}"
+            print(f"{c:10s} {r['n_boxes']:6d} {f(r['ap_voc'])} {f(r['ap_coco'])} "
+                  f"{f(r['ap_matlab'])} {f(r['lamr'])}")
+    return 0
