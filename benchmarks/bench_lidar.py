@@ -38,7 +38,7 @@ def main() -> None:
     ap.add_argument("--scans", type=int, default=200)
     args = ap.parse_args()
     w = World(world(args.world))
-    lidar = Lidar(w.edges, options=LidarOptions(noise_sigma_m=0.0))
+    lidar = Lidar(w.edges, options=LidarOptions(noise_sigma_m=0.0), closed_polygons=True)
     rng = np.random.default_rng(0)
     x0, y0, x1, y1 = w.plan.bounds()
     poses = []

@@ -7,9 +7,9 @@ For each camera frame (thesis 6.4.3):
 2. the bearing of a box is the bearing of its centre column through the pinhole
    model, ``atan2(cx - u, fx)`` (counter-clockwise, 0 ahead);
 3. its range comes from the LIDAR beams spanning the box (+-``beam_window``): their
-   median when most of them return, else the nearest return (an open door lets the
-   centre beams through; its jambs still give the wall's distance). The LDS-01 and
-   the camera look the same way from nearly the same point;
+   median when most of them return; when most pass through (an open door), the wall
+   line fitted through the returns beside the gap, intersected with the bearing.
+   The LDS-01 and the camera look the same way from nearly the same point;
 4. its identity is the plate's text read by Tesseract (through ``pytesseract``,
    when installed), otherwise an appearance descriptor of the box: a normalised
    8 x 4 grey thumbnail and a 12-bin hue histogram, compared by cosine similarity.
@@ -217,11 +217,9 @@ class LandmarkCamera:
             k1 = int(np.ceil((left - scan.angle_min) / scan.angle_increment))
             w = self.options.beam_window
             idx = np.arange(k0 - w, k1 + w + 1) % n
-            r = scan.ranges[idx]
-            r = r[np.isfinite(r)]
-            if not len(r):
+            rng = _range_along(scan, idx, bearing)
+            if rng is None:
                 continue
-            rng = float(np.median(r)) if len(r) * 2 > len(idx) else float(np.min(r))
             if rng > self.options.max_range_m:
                 continue
             text = None
@@ -234,6 +232,39 @@ class LandmarkCamera:
                                            text=text, descriptor=desc, confidence=conf,
                                            stamp_s=float(stamp_s)))
         return out
+
+
+def _range_along(scan: LaserScan, idx: np.ndarray, bearing: float) -> float | None:
+    """Range of a box at ``bearing`` from the scan beams ``idx`` spanning it.
+
+    Most beams return: their median. Most pass through (an open door): the wall line
+    fitted (total least squares) through the returns -- the jambs and the wall beside
+    them -- intersected with the bearing ray; if they are not on a line, the return
+    nearest in angle to the bearing.
+    """
+    r = scan.ranges[idx]
+    ok = np.isfinite(r)
+    if not ok.any():
+        return None
+    if 2 * ok.sum() > len(idx):
+        return float(np.median(r[ok]))
+    ang = scan.angles[idx][ok]
+    r = r[ok]
+    nearest = float(r[np.argmin(np.abs(np.angle(np.exp(1j * (ang - bearing)))))])
+    if len(r) < 2:
+        return nearest
+    pts = r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    mu = pts.mean(axis=0)
+    _, sv, vt = np.linalg.svd(pts - mu)
+    if sv[-1] / np.sqrt(len(pts)) > 0.03:  # not a line
+        return nearest
+    e = vt[0]                                # line direction
+    u = np.array([np.cos(bearing), np.sin(bearing)])
+    den = u[0] * e[1] - u[1] * e[0]
+    if abs(den) < 1e-6:
+        return nearest
+    t = (mu[0] * e[1] - mu[1] * e[0]) / den
+    return float(t) if 0 < t < 1.5 * float(r.max()) + 1.0 else nearest
 
 
 def _load_default_detector() -> tuple[Any | None, str]:

@@ -5,7 +5,8 @@ edge the segment ``a + s (b - a)``, ``0 <= s <= 1``. Solving the 2 x 2 system wi
 cross products gives ``t`` and ``s`` for all beam-edge pairs at once; the range of a
 beam is the smallest valid ``t``. Beams are processed in chunks to bound memory
 (``chunk`` beams x ``M`` edges), and edges farther than ``range_max`` from the sensor
-are dropped before casting.
+are dropped before casting; with ``closed_polygons`` the back faces of the
+obstacle outlines are dropped too.
 """
 
 from __future__ import annotations
@@ -132,6 +133,9 @@ class Lidar:
     options : LidarOptions, optional
     rng : int or numpy.random.Generator or None
         Seed or generator of the range noise.
+    closed_polygons : bool
+        The edges are outlines of counter-clockwise polygons (as ``World.edges``) and
+        the sensor is outside them: edges facing away are skipped (about half).
 
     Examples
     --------
@@ -145,11 +149,15 @@ class Lidar:
     """
 
     def __init__(self, edges: np.ndarray, *, options: LidarOptions | None = None,
-                 rng: int | np.random.Generator | None = None) -> None:
+                 rng: int | np.random.Generator | None = None,
+                 closed_polygons: bool = False) -> None:
         edges = np.asarray(edges, dtype=float)
         if edges.ndim != 2 or edges.shape[1] != 4:
             raise WorkbenchError(f"Lidar: edges must be (M, 4), got shape {edges.shape}")
         self.edges = edges
+        self.closed_polygons = bool(closed_polygons)
+        # outward normals of counter-clockwise polygon outlines (dy, -dx)
+        self._normals = np.stack([edges[:, 3] - edges[:, 1], edges[:, 0] - edges[:, 2]], axis=1)
         self.options = options or LidarOptions()
         self.rng = np.random.default_rng(rng)
         o = self.options
@@ -166,7 +174,11 @@ class Lidar:
         c, s = np.cos(th), np.sin(th)
         origin = np.array([x + c * o.mount_xy_m[0] - s * o.mount_xy_m[1],
                            y + s * o.mount_xy_m[0] + c * o.mount_xy_m[1]])
-        return cast_rays(origin, self.beam_angles + th, self.edges,
+        edges = self.edges
+        if self.closed_polygons:  # back faces cannot be the first hit from outside
+            front = ((origin - edges[:, :2]) * self._normals).sum(axis=1) > 0
+            edges = edges[front]
+        return cast_rays(origin, self.beam_angles + th, edges,
                          max_range=o.range_max_m, chunk=o.chunk)
 
     def scan(self, pose: tuple[float, float, float], *, stamp_s: float = 0.0) -> LaserScan:

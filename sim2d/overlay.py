@@ -29,6 +29,7 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 
 from sim2d.scan import LaserScan
+from sim2d.world import door_leaves
 from workbench.errors import WorkbenchError
 from workbench.fileio import atomic_write_text
 from workbench.scene.plan import FloorPlan
@@ -234,16 +235,16 @@ class Overlay:
                                 door.height_m, door.height_m / 2, door.side, door.color,
                                 depth=0.04)
                 continue
-            # an open leaf swings about its hinge (the gap's start) towards `side`
-            wl = plan.walls[door.wall]
-            hinge = wl.point_at(door.offset_m - door.width_m / 2)
-            swing = np.deg2rad(85.0 if door.state == "open" else 25.0) * door.side
-            heading = float(np.arctan2(wl.direction[1], wl.direction[0])) + swing
-            c = hinge + door.width_m / 2 * np.array([np.cos(heading), np.sin(heading)])
-            node = w["doors"][str(k)]
-            node.set_object(g.Box([door.width_m, 0.04, door.height_m]),
-                            g.MeshLambertMaterial(color=_hex(door.color)))
-            node.set_transform(_pose_matrix(c[0], c[1], heading, door.height_m / 2))
+            # an open leaf: the same segment the renderer draws and the physics collides
+            leaves = [lf for lf in door_leaves(plan)]
+            for m, (a, b) in enumerate(self._leaves_of(k, leaves)):
+                d = b - a
+                c = (a + b) / 2
+                node = w["doors"][str(k)][str(m)]
+                node.set_object(g.Box([float(np.hypot(*d)), 0.04, door.height_m]),
+                                g.MeshLambertMaterial(color=_hex(door.color)))
+                node.set_transform(_pose_matrix(c[0], c[1], float(np.arctan2(d[1], d[0])),
+                                                door.height_m / 2))
         for k, p in enumerate(plan.plates):
             self._wall_item(w["plates"][str(k)], p.wall, p.offset_m, p.width_m, p.height_m,
                             p.elevation_m, p.side, p.color, depth=0.02)
@@ -255,6 +256,18 @@ class Overlay:
             node.set_object(g.Box(list(c.size_m)), g.MeshLambertMaterial(color=_hex(c.color)))
             node.set_transform(_pose_matrix(c.center[0], c.center[1], c.yaw_rad,
                                             c.size_m[2] / 2))
+
+    def _leaves_of(self, k: int, leaves: list) -> list:
+        """The leaves of door ``k`` among :func:`door_leaves` (which skips closed doors)."""
+        i = 0
+        for j, d in enumerate(self.plan.doors):
+            if d.state == "closed":
+                continue
+            n = 2 if d.style == "double" else 1
+            if j == k:
+                return leaves[i:i + n]
+            i += n
+        return []
 
     def _wall_item(self, node: meshcat.Visualizer, wall: int, offset: float, width: float,
                    height: float, elevation: float, side: int, color: Sequence[int], *,

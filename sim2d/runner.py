@@ -532,7 +532,8 @@ class _Loop:
         self.spawn = tuple(float(v) for v in spawn)
         self.base = SimBase(self.world, self.spawn, noise=options.odometry_noise, rng=r_odom,
                             dt_s=1.0 / options.physics_hz)
-        self.lidar = Lidar(self.world.edges, options=options.lidar, rng=r_lidar)
+        self.lidar = Lidar(self.world.edges, options=options.lidar, rng=r_lidar,
+                           closed_polygons=True)
         self.rng_task = r_task
         self.slam = None
         if options.slam:

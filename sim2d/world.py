@@ -1,8 +1,10 @@
 """The pymunk world built from a :class:`~workbench.scene.plan.FloorPlan`.
 
 Every solid stretch of wall (``plan.solid_segments()``: walls cut at openings and at
-doors that are ajar or open) becomes a static box of the wall's thickness, and every
-piece of furniture (:class:`~workbench.scene.plan.Clutter`) a static rotated box. The
+doors that are ajar or open) becomes a static box of the wall's thickness, every
+piece of furniture (:class:`~workbench.scene.plan.Clutter`) a static rotated box, and
+the leaf of every ajar or open door a 4 cm thick box turned about its hinge exactly
+as the renderer draws it (:func:`door_leaves`), so camera and LIDAR see one world. The
 boundary edges of those boxes are kept as one ``(M, 4)`` array, :attr:`World.edges`,
 which the LIDAR ray-casts against and from which the ground-truth occupancy grid is
 rasterised, so physics, sensor and metrics see the same geometry.
@@ -21,7 +23,9 @@ import pymunk
 from workbench.errors import WorkbenchError
 from workbench.scene.plan import FloorPlan
 
-__all__ = ["World", "WorldOptions", "box_corners", "rasterise_edges"]
+__all__ = ["World", "WorldOptions", "box_corners", "door_leaves", "rasterise_edges"]
+
+LEAF_THICKNESS_M = 0.04
 
 #: Collision category bits: walls and furniture vs the robot.
 STATIC_CATEGORY = 0b01
@@ -45,6 +49,39 @@ class WorldOptions:
     collision_slop_m: float = 0.001
     iterations: int = 20
     friction: float = 0.5
+
+
+#: Leaf angles of doors that are not closed, degrees (as :mod:`workbench.scene.render`).
+LEAF_ANGLE_DEG = {"ajar": 25.0, "open": 85.0}
+
+
+def door_leaves(plan: FloorPlan) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Floor-plane segments ``(hinge, tip)`` of the leaves of ajar and open doors, metres.
+
+    The same geometry the renderer draws: a leaf turns about the hinge on the side
+    opposite the handle (both sides for ``double`` doors) towards the door's ``side``.
+    """
+    out = []
+    for d in plan.doors:
+        if d.state == "closed":
+            continue
+        w = plan.walls[d.wall]
+        s = 1 if d.side >= 0 else -1
+        n_s, r_v = s * w.normal, -s * w.direction
+        c = w.point_at(d.offset_m)
+        th = np.deg2rad(LEAF_ANGLE_DEG[d.state])
+        hinges = (["left", "right"] if d.style == "double"
+                  else ["left" if d.handle_side == "right" else "right"])
+        lw = d.width_m / len(hinges)
+        for hinge in hinges:
+            if hinge == "left":
+                hp = c - r_v * d.width_m / 2
+                dirn = np.cos(th) * r_v + np.sin(th) * n_s
+            else:
+                hp = c + r_v * d.width_m / 2
+                dirn = -np.cos(th) * r_v + np.sin(th) * n_s
+            out.append((hp, hp + dirn * lw))
+    return out
 
 
 def box_corners(center: np.ndarray, half: np.ndarray, yaw: float) -> np.ndarray:
@@ -108,6 +145,14 @@ class World:
         for c in plan.clutter:
             half = np.array(c.size_m[:2], dtype=float) / 2
             self.polygons.append(box_corners(np.asarray(c.center), half, c.yaw_rad))
+        for a, b in door_leaves(plan):  # open leaves stand in the room: they collide
+            d = b - a
+            # offset the leaf 3 cm off the wall line so it does not merge with the jamb
+            u = d / np.hypot(*d)
+            a2 = a + 0.03 * u
+            center = (a2 + b) / 2
+            half = np.array([np.hypot(*(b - a2)) / 2, LEAF_THICKNESS_M / 2])
+            self.polygons.append(box_corners(center, half, float(np.arctan2(d[1], d[0]))))
         flt = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
         edges = []
         for poly in self.polygons:

@@ -221,16 +221,16 @@ class Bus:
         """One SYNC_READ of ``length`` bytes at ``address`` from every ID in ``ids``."""
         with self.lock:
             result = COMM_SUCCESS
+            missing = ids[0]
             for _ in range(self.retries + 1):
                 group = GroupSyncRead(self.port, self.packet, address, length)
                 for dxl_id in ids:
                     group.addParam(dxl_id)
                 result = group.txRxPacket()
-                if result == COMM_SUCCESS and all(
-                    group.isAvailable(i, address, length) for i in ids
-                ):
+                absent = [i for i in ids if len(group.data_dict.get(i) or []) < length]
+                if result == COMM_SUCCESS and not absent:
                     return {i: bytes(group.data_dict[i][:length]) for i in ids}
-        missing = ids[0]
+                missing = absent[0] if absent else ids[0]
         raise self._fail(missing, result)
 
     def close(self) -> None:
@@ -519,6 +519,11 @@ class DynamixelBase(Base):
             self._open()
         except BaseException:
             safety.unregister(self)
+            if self.bus is not None and self.bus.port.is_open:
+                try:  # half-initialised (torque may already be on): leave it safe
+                    self.backend.disable()
+                except Exception:  # noqa: BLE001 - the original error matters more
+                    pass
             self._close_port()
             if emulator is not None:
                 emulator.stop()
@@ -756,9 +761,15 @@ class DynamixelBase(Base):
             self._closed = True
             try:
                 if self.bus is not None and self._lost is None:
-                    self.backend.disable()
+                    for attempt in range(3):  # best effort: this is the last word to the robot
+                        try:
+                            self.backend.disable()
+                            break
+                        except HardwareError:
+                            if attempt == 2:
+                                raise
             except HardwareError:
-                pass
+                pass  # the device-side watchdog stops the wheels
             finally:
                 self._close_port()
                 safety.unregister(self)

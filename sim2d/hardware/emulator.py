@@ -21,7 +21,7 @@ Fault injection, for the error paths: :meth:`Emulator.drop_next` (status packets
 :meth:`Emulator.corrupt_next` (status packets with a wrong CRC), ``drop_probability``
 (random loss, seeded by ``rng``), :meth:`Emulator.silence` / :meth:`Emulator.resume` (a
 device that stops answering, e.g. a cable pulled mid-run), and ``model_number=`` (a device
-that is not the expected model).
+that is not the expected model); :meth:`Emulator.clear_faults` cancels them.
 
 References
 ----------
@@ -452,6 +452,13 @@ class Emulator:
                 self._silent.clear()
             else:
                 self._silent.discard(dxl_id)
+
+    def clear_faults(self) -> None:
+        """Cancel pending drops and corruptions, un-silence everything, stop random loss."""
+        with self._lock:
+            self._drop = self._corrupt = 0
+            self._silent.clear()
+            self.drop_probability = 0.0
 
     def device(self, dxl_id: int) -> EmulatedDevice:
         """The emulated device with ID ``dxl_id``."""

@@ -65,7 +65,9 @@ class DWAOptions:
     xy_goal_tolerance_m : float
         Within this of the final goal the planner stops (0.05).
     lookahead_m : float
-        How far along the path the local goal is taken.
+        How far along the path the local goal is taken (at least the farthest
+        forward point a rollout reaches, ``max_vel_x * sim_time_s +
+        forward_point_distance_m`` + 0.1 m, whatever is set here).
     resolution_m : float
         Distances are counted in cells of this size, as ROS does.
     """
@@ -167,7 +169,7 @@ class DWAPlanner:
         # Only the stretch near the robot matters; densify that part.
         k_near = int(np.argmin(np.hypot(*(path - pose[:2]).T)))
         along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path[k_near:], axis=0).T))]
-        k_far = k_near + int(np.searchsorted(along, o.lookahead_m + 1.0)) + 1
+        k_far = k_near + int(np.searchsorted(along, o.lookahead_m + 2.0)) + 1
         path = _densify(path[k_near : k_far + 1], o.resolution_m)
         if np.hypot(*(pose[:2] - goal)) <= o.xy_goal_tolerance_m:
             return DWAResult(0.0, 0.0, True, 0, 0.0, pose[None], True)
@@ -198,7 +200,11 @@ class DWAPlanner:
         d_path = np.hypot(*(path - pose[:2]).T)
         k0 = int(np.argmin(d_path))
         along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path[k0:], axis=0).T))]
-        k1 = k0 + int(np.searchsorted(along, o.lookahead_m, side="right")) - 1
+        # The local goal must lie beyond the farthest forward point a rollout can
+        # reach, else passing it costs more than creeping towards it.
+        lookahead = max(o.lookahead_m, o.max_vel_x * o.sim_time_s + o.forward_point_distance_m
+                        + 0.1)
+        k1 = k0 + int(np.searchsorted(along, lookahead, side="right")) - 1
         local_goal = path[min(max(k1, k0), len(path) - 1)]
         seg = path[k0 : k1 + 1] if k1 > k0 else path[k0 : k0 + 1]
         end = np.stack([x[:, -1], y[:, -1]], axis=1)

@@ -284,8 +284,8 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     does not constrain motion along itself.
     """
     res = field.resolution_m
+    normals, has_n = _scan_normals(pts)
     if opt.refine_iterations > 0:
-        normals, _ = _scan_normals(pts)
         pose = icp_refine(field.nearest_xy, float(field.origin_xy[0]), float(field.origin_xy[1]),
                           res, np.ascontiguousarray(pts), np.ascontiguousarray(normals),
                           pose.astype(float), opt.refine_iterations, opt.huber_m,
@@ -298,7 +298,7 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     y = pose[1] + s * pts[:, 0] + c * pts[:, 1]
     fr, fc = field.to_cells(np.stack([x, y], axis=1))
     r, _, _ = bilinear_with_gradient(field.distance_m, fr, fc, field.max_distance_m)
-    n_s, has_n = _scan_normals(pts)
+    n_s = normals
     nx = c * n_s[:, 0] - s * n_s[:, 1]
     ny = s * n_s[:, 0] + c * n_s[:, 1]
     w = ((r < opt.outlier_distance_m) & has_n).astype(float)
@@ -311,7 +311,8 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
         cov = sigma2 * np.linalg.inv(H + 1e-6 * np.eye(3))
     except np.linalg.LinAlgError:  # pragma: no cover - degenerate geometry
         cov = np.eye(3)
-    return pose, cov, r, _scan_constraint(pts)
+    constraint = float(np.linalg.eigvalsh(normals.T @ normals / len(pts)).min())
+    return pose, cov, r, constraint
 
 
 def _scan_normals(pts: np.ndarray, max_gap_m: float = 0.15) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,11 @@ FAST = AcfOptions(n_weak=(8, 32), n_neg=400, n_acc_neg=800, n_jitter=1)
 
 
 @pytest.fixture(scope="session")
+def fast_options():
+    return FAST
+
+
+@pytest.fixture(scope="session")
 def toy_train():
     return toy_dataset(40, classes=("door", "sign"), rng=0)
 

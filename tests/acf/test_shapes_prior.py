@@ -19,11 +19,11 @@ def test_door_aspects_from_0_1_to_0_8_get_three_models():
 
 def test_narrow_spread_gives_one_model_and_few_boxes_cap_the_count():
     assert len(cluster_aspects(np.full(50, 0.4))[0]) == 1
-    assert len(cluster_aspects(np.array([0.1, 0.8, 0.3]), n_shapes=3)[0]) == 1
+    assert len(cluster_aspects(np.array([0.1, 0.8, 0.3] * 10), n_shapes=3)[0]) == 1
 
 
 def test_specs_have_the_area_and_padding_in_shrink_multiples():
-    wh = np.array([[20, 100], [22, 100], [60, 100], [62, 100]] * 5, float)
+    wh = np.array([[20, 100], [22, 100], [60, 100], [62, 100]] * 10, float)
     specs, assign = shape_specs("door", wh, object_training_size=48, n_shapes=2)
     assert len(specs) == 2
     for s in specs:

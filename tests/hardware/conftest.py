@@ -43,6 +43,18 @@ def drive_for(base, v: float, w: float, duration_s: float, period_s: float = 0.0
         time.sleep(period_s)
 
 
+def drive_until(base, v: float, w: float, predicate, timeout_s: float = 3.0,
+                period_s: float = 0.03) -> bool:
+    """Keep commanding ``(v, w)`` until ``predicate()`` holds (robust to a loaded CI host)."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        base.drive(v, w)
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return predicate()
+
+
 @pytest.fixture(params=["opencr", "motors"])
 def rig(request):
     emu, base = make(request.param)
@@ -56,4 +68,5 @@ def hw():
     """The helpers above (test modules cannot import conftest under --import-mode=importlib)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(make=make, wait_until=wait_until, drive_for=drive_for, FAST=FAST)
+    return SimpleNamespace(make=make, wait_until=wait_until, drive_for=drive_for,
+                           drive_until=drive_until, FAST=FAST)

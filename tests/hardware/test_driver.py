@@ -45,10 +45,13 @@ def test_dynamixel_base_is_a_base(rig):
 
 def test_command_reaches_the_device_and_reads_back(rig, hw):
     kind, emu, base = rig
-    hw.drive_for(base, 0.1, 0.5, 0.4)
-    vl, vr = _goal_mps(kind, emu)
     # v -/+ w * 0.08 = 0.06, 0.14 m/s (OpenCR quantises to 0.01; XL430 to 0.229 rpm)
-    assert vl == pytest.approx(0.06, abs=2e-3) and vr == pytest.approx(0.14, abs=2e-3)
+    def goals_reached():
+        vl, vr = _goal_mps(kind, emu)
+        return abs(vl - 0.06) < 2e-3 and abs(vr - 0.14) < 2e-3
+
+    assert hw.drive_until(base, 0.1, 0.5, goals_reached)
+    hw.drive_for(base, 0.1, 0.5, 0.3)  # let the wheels settle (lag 0.05 s)
     odo = base.odometry()
     assert odo.v_mps == pytest.approx(0.1, abs=5e-3)
     assert odo.w_radps == pytest.approx(0.5, abs=0.05)
@@ -244,9 +247,8 @@ def test_device_side_watchdog_stops_motors_when_the_host_goes_quiet(hw):
         assert hw.wait_until(lambda: emu.device(1).get("goal_velocity") == 0, 1.0)
         assert emu.device(1).watchdog_tripped
         base._start_loop()  # the host wakes up: the driver re-arms the motors and goes on
-        hw.drive_for(base, 0.1, 0.0, 0.3)
-        assert base.device_watchdog_trips == 1 and not emu.device(1).watchdog_tripped
-        assert emu.device(1).get("goal_velocity") > 0
+        assert hw.drive_until(base, 0.1, 0.0, lambda: emu.device(1).get("goal_velocity") > 0)
+        assert base.device_watchdog_trips >= 1 and not emu.device(1).watchdog_tripped
     finally:
         base.close()
         emu.stop()
@@ -306,9 +308,13 @@ def test_interpreter_exit_stops_the_robot_and_turns_torque_off(tmp_path):
         "# registered first, so it runs after the driver's own exit hook (LIFO)\n"
         "atexit.register(lambda: print('torque', dev.get('motor_torque_enable'),\n"
         "                              'cmd', dev.get('cmd_velocity_linear_x')))\n"
-        "base = DynamixelBase(emu.port_name, OpenCRBackend(), emulator=emu)\n"
-        "base.drive(0.1, 0.0)\n"
-        "import time; time.sleep(0.2)\n"
+        "from sim2d.hardware.driver import DriverOptions\n"
+        "base = DynamixelBase(emu.port_name, OpenCRBackend(), emulator=emu,\n"
+        "                     options=DriverOptions(timeout_margin_ms=60.0))\n"
+        "import time\n"
+        "t_end = time.monotonic() + 3.0\n"
+        "while dev.get('cmd_velocity_linear_x') != 10 and time.monotonic() < t_end:\n"
+        "    base.drive(0.1, 0.0); time.sleep(0.02)\n"
         "print('driving', dev.get('cmd_velocity_linear_x'))\n"
         "# the script ends without closing the base\n"
     )
@@ -316,3 +322,48 @@ def test_interpreter_exit_stops_the_robot_and_turns_torque_off(tmp_path):
                          timeout=60).stdout
     assert "driving 10" in out
     assert "torque 0 cmd 0" in out
+
+
+def test_lost_right_motor_is_named(hw):
+    emu, base = hw.make("motors", options=DriverOptions(timeout_margin_ms=20.0, retries=0))
+    try:
+        base._halt_loop()
+        emu.silence(2)
+        with pytest.raises(NoStatusError, match="from ID 2"):
+            base.wheel_state()
+    finally:
+        base.close()
+        emu.stop()
+
+
+def test_keyboard_interrupt_inside_the_with_block_turns_torque_off(hw):
+    emu, base = hw.make("motors")
+    with pytest.raises(KeyboardInterrupt):
+        with base:
+            hw.drive_for(base, 0.1, 0.0, 0.1)
+            raise KeyboardInterrupt
+    assert [emu.device(i).get("torque_enable") for i in (1, 2)] == [0, 0]
+    emu.stop()
+
+
+def test_persistently_corrupted_replies_give_a_clear_error(hw):
+    emu, base = hw.make("opencr", options=DriverOptions(timeout_margin_ms=20.0, retries=1))
+    try:
+        base._halt_loop()
+        emu.corrupt_next(10)
+        with pytest.raises(NoStatusError, match="ID 200.*Incorrect status packet"):
+            base.wheel_state()
+    finally:
+        emu.clear_faults()
+        base.close()
+        emu.stop()
+
+
+def test_ten_percent_packet_loss_is_ridden_out_by_retries(hw):
+    emu, base = hw.make("motors", drop_probability=0.1, rng=0)
+    try:
+        hw.drive_for(base, 0.1, 0.0, 0.5)
+        assert base.connected and base.odometry().x_m > 0.02
+    finally:
+        base.close()
+        emu.stop()

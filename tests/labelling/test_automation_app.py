@@ -315,3 +315,22 @@ def test_canvas_image_is_a_data_url():
     assert cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR).shape[:2] == (60, 100)
     with pytest.raises(WorkbenchError, match="fmt must be"):
         encode_image(np.zeros((2, 2, 3), np.uint8), fmt="gif")
+
+
+def test_prefill_with_the_real_layout_recovery_when_its_model_is_installed(tmp_path):
+    from pathlib import Path
+
+    import workbench.layout as layout_pkg
+    from workbench.datasets import load
+
+    model = Path(layout_pkg.__path__[0]) / "models" / "default.npz"
+    if not model.is_file():
+        pytest.skip(f"the layout model {model} is not built yet (workbench train-layout)")
+    rooms = load("synth:rooms?n=1&seed=0&width=320&height=240")
+    with LabelSession(tmp_path / "s.json", rooms) as s:
+        lay = prefill_layout(s, 0)
+        assert len(lay.polygons) >= 2 and s.vp_image(0) is not None
+        corners = s.annotation(0).extra.get("box_corners")
+        if corners is not None:
+            c = corners[0]
+            assert drag_corner(s, 0, tuple(c), (c[0] - 3, c[1] - 3))

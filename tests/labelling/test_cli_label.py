@@ -63,12 +63,12 @@ def test_export_of_in_memory_frames_needs_a_source(tmp_path, capsys):
 def test_exported_training_data_trains_with_the_detector_cli(tmp_path):
     from workbench.datasets import load
 
-    doors = load("synth:doors?n=4&seed=0&width=160&height=120")
+    doors = load("synth:corridor?n=4&seed=0&width=160&height=120")
     p = tmp_path / "labels.json"
     with LabelSession(p, doors) as s:
         for i in range(len(doors)):
             for b in doors.annotation(i).boxes:
-                if not b.ignore:
+                if not b.ignore and min(b.w, b.h) >= 2:
                     s.add_box(i, *b.xywh, b.label, partial=b.partial)
         out = s.export(tmp_path / "train")
     model = tmp_path / "door_model"

@@ -32,10 +32,10 @@ def test_layout_command_reports_a_missing_image(model_path, tmp_path, capsys):
 
 def test_train_layout_on_synthetic_rooms(tmp_path):
     out = tmp_path / "m.npz"
-    rc = main(["train-layout", "--data", "synth:rooms?n=6&realism=fast", "--out", str(out)])
+    rc = main(["train-layout", "--data", "synth:rooms?n=3&realism=fast", "--out", str(out)])
     assert rc == 0
     m = load_model(out)
-    assert m.meta["data"] == ["synth:rooms?n=6&realism=fast"]
+    assert m.meta["data"] == ["synth:rooms?n=3&realism=fast"]
     assert "train-layout" in m.meta["command"]
 
 

@@ -52,3 +52,13 @@ def test_bad_costmap_inputs():
         Costmap.from_grid(np.zeros((3, 3)))
     with pytest.raises(WorkbenchError, match="robot_radius_m"):
         Costmap.from_grid(_one_obstacle(), robot_radius_m=2.0)
+
+
+def test_clear_costmap_forgets_live_obstacles_beyond_the_radius():
+    g = OccupancyGrid.from_occupancy(np.zeros((40, 40), bool), free=np.ones((40, 40), bool),
+                                     resolution_m=0.05)
+    base = Costmap.from_grid(g)
+    live = base.with_obstacles([[0.3, 0.3], [1.7, 1.7]])
+    cleared = live.cleared(np.array([0.3, 0.3]), 0.5, base)
+    assert cleared.cost_at(np.array([0.3, 0.3])) == LETHAL  # within the radius: kept
+    assert cleared.cost_at(np.array([1.7, 1.7])) == 0  # beyond: back to the static map

@@ -92,3 +92,20 @@ def test_bad_edges_and_options_raise():
         Lidar(np.zeros((3, 3)))
     with pytest.raises(WorkbenchError, match="range_min_m < range_max_m"):
         LidarOptions(range_min_m=4.0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(i=st.integers(0, 10_000), th=st.floats(-np.pi, np.pi))
+def test_back_face_culling_changes_no_range(i, th):
+    from workbench.scene.worlds import house
+
+    world = World(house())
+    rng = np.random.default_rng(i)
+    while True:
+        xy = rng.uniform([0.2, 0.2], [14.8, 9.8])
+        if world.is_free(xy, 0.105):
+            break
+    pose = (xy[0], xy[1], th)
+    a = Lidar(world.edges, options=EXACT).true_ranges(pose)
+    b = Lidar(world.edges, options=EXACT, closed_polygons=True).true_ranges(pose)
+    np.testing.assert_array_equal(a, b)

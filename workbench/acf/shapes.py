@@ -36,7 +36,7 @@ class ShapeSpec:
 
 
 def cluster_aspects(
-    aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 5
+    aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 20
 ) -> tuple[np.ndarray, np.ndarray]:
     """k-means (Lloyd, quantile start) on ``log(aspect)``.
 
@@ -53,9 +53,10 @@ def cluster_aspects(
 
     Examples
     --------
-    >>> c, a = cluster_aspects(np.array([0.2, 0.21, 0.19, 0.2, 0.2, 0.6, 0.62, 0.6, 0.58, 0.6]))
-    >>> np.round(c, 2).tolist(), a.tolist()
-    ([0.2, 0.6], [0, 0, 0, 0, 0, 1, 1, 1, 1, 1])
+    >>> aspects = np.array([0.2, 0.21, 0.19, 0.2, 0.6, 0.62, 0.6, 0.58] * 5)
+    >>> c, a = cluster_aspects(aspects)
+    >>> np.round(c, 2).tolist(), a[:8].tolist()
+    ([0.2, 0.6], [0, 0, 0, 0, 1, 1, 1, 1])
     """
     la = np.log(np.asarray(aspects, float))
     n = len(la)

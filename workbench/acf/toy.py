@@ -89,7 +89,7 @@ def toy_dataset(
                     bh = int(r.uniform(0.35, 0.8) * h)
                     bw = max(8, int(bh * r.uniform(*door_aspects)))
                 else:
-                    bw = int(r.uniform(0.1, 0.2) * w)
+                    bw = int(r.uniform(0.18, 0.3) * w)
                     bh = max(8, int(bw * r.uniform(0.45, 0.6)))
                 if bw >= w or bh >= h:
                     continue

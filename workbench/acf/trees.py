@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = ["Quantizer", "fit_quantizer", "train_tree", "tree_leaves"]
 
@@ -62,20 +62,20 @@ def fit_quantizer(x: np.ndarray, n_bins: int = 256) -> Quantizer:
     return Quantizer(x_min.astype(np.float32), step.astype(np.float32), int(n_bins))
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True, nogil=True)
 def _histograms(xt, w, y, idx, fids, n_bins):  # pragma: no cover - compiled
     k = fids.shape[0]
     hp = np.zeros((k, n_bins), np.float64)
     hn = np.zeros((k, n_bins), np.float64)
-    for j in prange(k):
+    for j in range(k):
         f = fids[j]
-        row = xt[f]
         for ii in range(idx.shape[0]):
             i = idx[ii]
+            b = xt[f, i]
             if y[i]:
-                hp[j, row[i]] += w[i]
+                hp[j, b] += w[i]
             else:
-                hn[j, row[i]] += w[i]
+                hn[j, b] += w[i]
     return hp, hn
 
 

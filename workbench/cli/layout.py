@@ -136,8 +136,15 @@ def run_train(args: argparse.Namespace) -> int:
         from workbench.fileio import atomic_write_json
         from workbench.layout.evaluate import cross_validate_layout
 
+        def save_early(m):
+            m.meta.update(meta)
+            m.meta["data_counts"] = dict(counts)
+            m.meta["cross_validation"] = "pending"
+            save_model(m, args.out)
+            log(f"wrote {args.out} (cross-validation still running)")
+
         res, model = cross_validate_layout(list(counted()), folds=args.folds, train=train,
-                                           log=log, final_model=True)
+                                           log=log, final_model=True, on_final=save_early)
         model.meta.update(meta)
         model.meta["cross_validation"] = {
             "folds": res.folds, "n_images": res.n_images,

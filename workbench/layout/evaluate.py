@@ -114,7 +114,8 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
                           options: LayoutOptions | None = None,
                           train: TrainOptions | None = None,
                           log: Callable[[str], None] | None = None,
-                          final_model: bool = False):
+                          final_model: bool = False,
+                          on_final: Callable[[LayoutModel], None] | None = None):
     """K-fold cross-validation: image ``i`` is tested by the model trained without fold ``i % K``.
 
     Parameters
@@ -126,7 +127,9 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
     log : callable, optional
     final_model : bool
         Also fit a model on all samples (sharing the per-image preparation) and
-        return ``(evaluation, model)``.
+        return ``(evaluation, model)``. It is fit first, before the folds.
+    on_final : callable, optional
+        Called with the final model as soon as it is fit (e.g. to save it).
 
     Returns
     -------
@@ -146,6 +149,12 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         prepared.append(prepare_image(image, fields, labels, options=options,
                                       n_keep=train.candidates_per_image, rng=rng, name=name))
     log(f"prepared {len(samples)} images in {time.perf_counter() - t0:.0f} s")
+    final = None
+    if final_model:
+        final = fit_model([p for p in prepared if p is not None], options=options, train=train,
+                          log=log)
+        if on_final is not None:
+            on_final(final)
     rows = [None] * len(samples)
     for k in range(folds):
         trn = [p for i, p in enumerate(prepared) if i % folds != k and p is not None]
@@ -159,11 +168,7 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         log(f"fold {k + 1}/{folds}: running hedau pixel error "
             f"{np.mean([r['hedau_pixel_error'] for r in done]):.4f}")
     res = _summary(rows, folds, time.perf_counter() - t0)
-    if not final_model:
-        return res
-    model = fit_model([p for p in prepared if p is not None], options=options, train=train,
-                      log=log)
-    return res, model
+    return (res, final) if final_model else res
 
 
 def evaluate_vp(ds, *, known_focal: bool = False, options: LayoutOptions | None = None

@@ -54,12 +54,13 @@ class TrainOptions:
     Attributes
     ----------
     n_estimators, max_depth, learning_rate, subsample : GradientBoostingClassifier
-        Boosting rounds (default 60), tree depth (3), shrinkage (0.15) and row
+        Boosting rounds (default 40), tree depth (3), shrinkage (0.15) and row
         subsampling (0.6).
     max_regions : int
-        Regions sampled for fitting the trees (default 20000).
+        Regions sampled (area x purity weighted) for fitting the trees (default 8000).
     inner_folds : int
-        Cross-fitting folds for the scorer's surface confidences (default 2).
+        Cross-fitting folds for the scorer's surface confidences; 1 uses the final
+        trees on their own training images (cheaper, but over-confident). Default 1.
     candidates_per_image : int
         Candidates kept per image for the scorer: the 30 lowest-loss plus random
         ones (default 300).
@@ -69,12 +70,12 @@ class TrainOptions:
         Seed.
     """
 
-    n_estimators: int = 60
+    n_estimators: int = 40
     max_depth: int = 3
     learning_rate: float = 0.15
     subsample: float = 0.6
-    max_regions: int = 20000
-    inner_folds: int = 2
+    max_regions: int = 8000
+    inner_folds: int = 1
     candidates_per_image: int = 300
     svm_c: float = 10.0
     svm_epochs: int = 300

@@ -319,6 +319,10 @@ function render({ model, el: root }) {
           label: model.get("current_class"), partial: false, propagated: false };
         localBoxes = [...model.get("boxes"), b];
         send({ event: "box_add", box: b });
+        // select the new box at once: a key pressed before Python answers (1-9, f,
+        // Delete) acts on it; messages reach Python in order, after box_add
+        model.set("selected", localBoxes.length - 1);
+        model.save_changes();
       }
     } else if (d.kind === "move" || d.kind === "resize") {
       const b = localBoxes && localBoxes[d.index];

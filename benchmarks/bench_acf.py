@@ -1,0 +1,185 @@
+"""ACF detector speed and accuracy figures, each against a peer measured in the same run.
+
+Prints:
+
+1. detection time on a 640x480 image, one thread, against OpenCV's
+   ``HOGDescriptor.detectMultiScale`` (default people detector, scale 1.05,
+   stride 8). OpenCV 5 has no HOGDescriptor, so HOG runs in its own venv
+   (``/tmp/hog-venv`` with ``opencv-python-headless<5``, created when missing;
+   if that fails the HOG figure is reported as unavailable);
+2. the approximated pyramid against every scale exact: time ratio and the AP
+   of the same detector on both;
+3. training time and peak memory on ``--train-images`` images of 640x480.
+
+Usage::
+
+    python benchmarks/bench_acf.py [--train-images 900] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import textwrap
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+HOG_VENV = Path(os.environ.get("HOG_VENV", "/tmp/hog-venv"))
+
+HOG_SCRIPT = textwrap.dedent("""
+    import sys, time, numpy as np, cv2
+    cv2.setNumThreads(1)
+    img = np.load(sys.argv[1])
+    hog = cv2.HOGDescriptor()
+    hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    bgr = np.ascontiguousarray(img[:, :, ::-1])
+    hog.detectMultiScale(bgr, winStride=(8, 8), scale=1.05)
+    ts = []
+    for _ in range(int(sys.argv[2])):
+        t = time.perf_counter(); hog.detectMultiScale(bgr, winStride=(8, 8), scale=1.05)
+        ts.append(time.perf_counter() - t)
+    print(min(ts), cv2.__version__)
+""")
+
+
+def _hog_python() -> Path | None:
+    py = HOG_VENV / "bin" / "python"
+    if not py.exists():
+        try:
+            subprocess.run([sys.executable, "-m", "venv", str(HOG_VENV)], check=True)
+            subprocess.run([str(py), "-m", "pip", "install", "-q", "opencv-python-headless<5",
+                            "numpy<2.3"], check=True, timeout=600)
+        except (subprocess.SubprocessError, OSError) as e:
+            print(f"  HOG venv could not be created ({e}); HOG figure unavailable")
+            return None
+    return py
+
+
+def time_hog(image: np.ndarray, repeats: int) -> float | None:
+    py = _hog_python()
+    if py is None:
+        return None
+    tmp = Path("/tmp/bench_acf_image.npy")
+    np.save(tmp, image)
+    script = Path("/tmp/bench_acf_hog.py")
+    script.write_text(HOG_SCRIPT)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([str(py), str(script), str(tmp), str(repeats)], capture_output=True,
+                         text=True, env=env)
+    if out.returncode != 0:
+        print("  HOG run failed:", out.stderr.strip().splitlines()[-1:])
+        return None
+    t, ver = out.stdout.split()
+    print(f"  HOG (OpenCV {ver}) detectMultiScale: {float(t) * 1e3:.1f} ms")
+    return float(t)
+
+
+def best_time(fn, repeats: int) -> float:
+    fn()
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return min(ts)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--train-images", type=int, default=900)
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    ap.add_argument("--skip-train", action="store_true", help="skip the training figure")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    from workbench.acf import AcfOptions, load_detector, train_detector
+    from workbench.acf.evaluate import evaluate_detector
+    from workbench.acf.toy import toy_dataset
+
+    n_train = 40 if args.quick else args.train_images
+    print("== 1. detection, 640x480, one thread")
+    try:
+        det = load_detector(args.model)
+        print(f"  model: {args.model or 'shipped default'} ({len(det.models)} aspect models, "
+              f"classes {det.classes})")
+    except Exception as e:  # no shipped model yet: a toy one
+        print(f"  shipped model unavailable ({e}); using a toy model")
+        det = train_detector(toy_dataset(30, size=(240, 320)), classes=["door"],
+                             options=AcfOptions(n_weak=(16, 64)), progress=False)
+    image = toy_dataset(1, size=(480, 640), rng=5)[0].image
+    try:
+        from workbench.datasets import synth
+
+        image = synth.load("doors", n=1, seed=123)[0].image
+        print("  image: synth:doors seed 123")
+    except Exception:
+        print("  image: toy clutter")
+    t_acf = best_time(lambda: det.detect(image), args.repeats)
+    prep, extra, _ = det.prepare(image, np.zeros(image.shape[:2], np.uint8)
+                                 if det.prior != "raw" else None)
+    t_pyr = best_time(lambda: det.pyramid(prep, extra), args.repeats)
+    print(f"  ACF detect: {t_acf * 1e3:.1f} ms (pyramid {t_pyr * 1e3:.1f} ms)")
+    t_hog = time_hog(image, args.repeats)
+    if t_hog:
+        print(f"  ratio ACF / HOG = {t_acf / t_hog:.2f} (target <= 0.30)")
+
+    print("== 2. approximated vs exact pyramid")
+    exact_opts = replace(det.options.pyramid, n_approx=0)
+    det_exact = det.with_options(pyramid=exact_opts)
+    t_exact = best_time(lambda: det_exact.pyramid(prep, extra), args.repeats)
+    print(f"  pyramid approx {t_pyr * 1e3:.1f} ms, exact {t_exact * 1e3:.1f} ms, "
+          f"speed-up {t_exact / t_pyr:.2f}x (target >= 3)")
+    n_eval = 20 if args.quick else 60
+    try:
+        from workbench.datasets import synth
+
+        test = synth.load("doors", n=n_eval, seed=999, visibility="full")
+        name = f"synth:doors?n={n_eval}&seed=999&visibility=full"
+    except Exception:
+        test = toy_dataset(n_eval, size=(240, 320), rng=11)
+        name = "toy"
+    classes = [c for c in det.classes if any(b.label == c for a in test.annotations()
+                                             for b in a.boxes)]
+    ra = evaluate_detector(det, test, classes=classes)
+    re = evaluate_detector(det_exact, test, classes=classes)
+    for c in classes:
+        print(f"  {name} {c}: AP approx {ra[c].ap_voc:.3f}, exact {re[c].ap_voc:.3f}, "
+              f"|diff| {abs(ra[c].ap_voc - re[c].ap_voc):.3f} (target <= 0.01)")
+
+    if args.skip_train:
+        return 0
+    print(f"== 3. training on {n_train} images of 640x480 (2 threads)")
+    try:
+        from workbench.datasets import synth
+
+        train = synth.load("doors", n=n_train, seed=0, visibility="full")
+        t0 = time.perf_counter()
+        for i in range(len(train)):  # render once so that the figure is training only
+            train.image(i)
+        print(f"  rendering {n_train} images: {time.perf_counter() - t0:.1f} s")
+    except Exception:
+        train = toy_dataset(n_train, size=(480, 640), rng=0)
+    opts = AcfOptions(n_weak=(32, 128, 512))
+    t0 = time.perf_counter()
+    trained = train_detector(train, classes=["door"], options=opts, progress=False, n_jobs=2)
+    t_train = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"  train: {t_train:.1f} s (target < 600 s), peak RSS {peak:.0f} MB, "
+          f"{len(trained.models)} aspect models, n_weak {opts.n_weak}")
+    print(json.dumps({"detect_ms": t_acf * 1e3, "hog_ms": None if t_hog is None else t_hog * 1e3,
+                      "pyramid_speedup": t_exact / t_pyr, "train_s": t_train,
+                      "peak_rss_mb": peak}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+import json
+
+import numpy as np
+import pytest
+
+from workbench.acf.toy import toy_dataset
+from workbench.cli import main
+from workbench.datasets import save_dataset
+from workbench.imageio import write_image
+
+
+@pytest.fixture(scope="module")
+def coco_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("toy")
+    save_dataset(toy_dataset(24, classes=("door",), rng=0), root / "train", image_format="png",
+                 progress=False)
+    save_dataset(toy_dataset(8, classes=("door",), rng=1), root / "test", image_format="png",
+                 progress=False)
+    return root
+
+
+def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys):
+    model = tmp_path / "door"
+    assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
+                 "--out", str(model)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    meta = json.loads((tmp_path / "door.json").read_text())
+    assert meta["metadata"]["command"].startswith("workbench train-detector --data coco:")
+
+    img = toy_dataset(1, classes=("door",), rng=5)[0].image
+    write_image(tmp_path / "a.png", img)
+    out = tmp_path / "det"
+    assert main(["detect", "--model", str(model) + ".npz", str(tmp_path / "a.png"),
+                 "--out", str(out), "--min-confidence", "0"]) == 0
+    result = json.loads((out / "a.json").read_text())
+    assert result["width"] == 160 and isinstance(result["detections"], list)
+    assert (out / "a.png").is_file()
+
+    capsys.readouterr()
+    assert main(["evaluate-detector", "--model", str(model), "--data",
+                 f"coco:{coco_dir / 'test' / 'annotations.json'}", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    door = rep["classes"]["door"]
+    assert rep["n_images"] == 8 and door["n_boxes"] > 0
+    assert 0 <= door["ap_voc"] <= 1 and set(door) >= {"ap_coco", "ap_matlab", "lamr"}
+
+
+def test_bad_stage_count_is_a_user_error(coco_dir, tmp_path, capsys):
+    code = main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--stages", "9", "--out", str(tmp_path / "m")])
+    assert code == 2
+    assert "--stages must be in 1..4" in capsys.readouterr().err
+
+
+def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
+    write_image(tmp_path / "a.png", np.zeros((40, 40, 3), np.uint8))
+    code = main(["detect", "--model", str(tmp_path / "none.npz"), str(tmp_path / "a.png"),
+                 "--out", str(tmp_path / "o")])
+    assert code == 2
+    assert "detector file not found" in capsys.readouterr().err
