@@ -70,7 +70,9 @@ class RunOptions:
     goal_tolerance_m : float
         Distance at which a goal counts as reached, metres.
     replan_s : float
-        Re-plan the global path at least this often, seconds.
+        Recompute the frontiers this often, seconds; a goal the planner could not
+        reach is retried every ``4 * replan_s`` (the navigator re-plans its path every
+        2 s by itself).
     stop_when_done : bool
         End the run when the task is finished (else idle until ``seconds``).
     landmark_standoff_m : float
@@ -84,7 +86,7 @@ class RunOptions:
     odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
     spawn: tuple[float, float, float] | None = None
     goal_tolerance_m: float = 0.3
-    replan_s: float = 3.0
+    replan_s: float = 6.0
     stop_when_done: bool = True
     landmark_standoff_m: float = 0.8
 
