@@ -185,10 +185,12 @@ class ProbeResult:
     reason: str = ""
 
 
-def probe(port_name: str, *, baudrate: int = 1_000_000, margin_ms: float = 0.0) -> ProbeResult:
+def probe(port_name: str, *, baudrate: int = 1_000_000, margin_ms: float = 0.0,
+          retries: int = 1) -> ProbeResult:
     """Which TurtleBot3 set-up answers on ``port_name``.
 
-    Pings the OpenCR (ID 200), then the wheel motors (IDs 1 and 2). Port errors
+    Pings the OpenCR (ID 200), then the wheel motors (IDs 1 and 2), each up to
+    ``retries + 1`` times. Port errors
     (:class:`NoPortError`, :class:`PortPermissionError`) are raised; silence and wrong
     models are returned as ``backend=None`` with a ``reason``.
     """
@@ -197,9 +199,11 @@ def probe(port_name: str, *, baudrate: int = 1_000_000, margin_ms: float = 0.0) 
     models: dict[int, int] = {}
     try:
         for dxl_id in (OPENCR_ID, 1, 2):
-            model, result, _ = packet.ping(port, dxl_id)
-            if result == COMM_SUCCESS:
-                models[dxl_id] = int(model)
+            for _ in range(retries + 1):
+                model, result, _ = packet.ping(port, dxl_id)
+                if result == COMM_SUCCESS:
+                    models[dxl_id] = int(model)
+                    break
     finally:
         port.closePort()
     if models.get(OPENCR_ID) == OPENCR_MODEL_NUMBER:

@@ -92,7 +92,8 @@ class SlamOptions:
         Acceptance: :attr:`MatchResult.constraint` at least this (degeneracy test).
     loop_gate_base_m, loop_gate_drift_fraction : float
         Acceptance: the correction must be below ``base + fraction * travel``,
-        travel being the path length since the matched place (odometry drift).
+        travel being the path length since the matched place or since the last
+        accepted closure, whichever is shorter (the drift that can have built up).
     loop_attempt_every : int
         Try a scan closure every this many keyframes.
     loop_cooldown_keyframes : int
@@ -239,6 +240,7 @@ class Slam:
         self._cov = np.diag([1e-6, 1e-6, 1e-6])
         self._prev_odom: np.ndarray | None = None
         self._travelled = 0.0
+        self._travel_at_last_closure = 0.0
         self._anchors: list[int] = []
         self._rel: list[np.ndarray] = []
         self._field: LikelihoodField | None = None
@@ -402,7 +404,8 @@ class Slam:
         m = match_scan(LikelihoodField.from_grid(self._submap(j)), kf_i.scan.points(), guess,
                        options=opt.closure)
         correction = float(np.hypot(*(m.pose[:2] - current[:2])))
-        travel = kf_i.travelled_m - self.keyframes[j].travelled_m
+        travel = min(kf_i.travelled_m - self.keyframes[j].travelled_m,
+                     kf_i.travelled_m - self._travel_at_last_closure)
         gate = opt.loop_gate_base_m + opt.loop_gate_drift_fraction * travel
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(m.covariance[:2, :2]).max(), 0.0)))
         checks = [
@@ -425,6 +428,7 @@ class Slam:
             i, j, source, True,
             f"score {m.score:.2f}, inliers {m.inlier_fraction:.2f}, sigma {sigma:.3f} m",
             correction, landmark_id))
+        self._travel_at_last_closure = kf_i.travelled_m
         z = relative(self.graph.nodes[self.keyframes[j].index], m.pose)
         cov = m.covariance.copy()
         cov[:2, :2] += np.eye(2) * opt.odometry_sigma_m**2
@@ -518,7 +522,8 @@ class Slam:
         """Test a revisit hypothesis; returns "accepted", "pending" or "rejected"."""
         opt = self.options
         correction = lm.position - world
-        travel = self._travelled - lm.travelled_at_last_seen_m
+        travel = min(self._travelled - lm.travelled_at_last_seen_m,
+                     self._travelled - self._travel_at_last_closure)
         gate = opt.loop_gate_base_m + opt.loop_gate_drift_fraction * travel
         j = next(n for n, kf in enumerate(self.keyframes)
                  if kf.index == lm.observations[0][0])

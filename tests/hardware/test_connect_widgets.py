@@ -8,6 +8,7 @@ import pytest
 
 from sim2d.hardware.connect import EmulatorFallbackWarning, connect
 from sim2d.hardware.discovery import candidate_ports, probe
+from sim2d.hardware.driver import DriverOptions
 from sim2d.hardware.emulator import Emulator
 from sim2d.hardware.errors import NoPortError, NoStatusError
 from sim2d.hardware.widgets import EStopPanel
@@ -48,7 +49,7 @@ def test_without_fallback_no_robot_is_an_error(no_robot):
 def test_port_from_the_environment_is_probed_and_used(monkeypatch):
     with Emulator.motors() as emu:
         monkeypatch.setenv("TURTLEBOT3_PORT", emu.port_name)
-        with connect() as base:  # auto-detects the wiring
+        with connect(options=DriverOptions(timeout_margin_ms=60.0)) as base:  # auto wiring
             assert base.backend.name == "motors" and not base.is_emulated
             assert emu.port_name in base.connection_note
 

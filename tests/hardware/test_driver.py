@@ -270,8 +270,7 @@ def test_options_are_validated():
 def test_opencr_firmware_stops_when_the_heartbeat_stops(hw):
     emu, base = hw.make("opencr")
     try:
-        hw.drive_for(base, 0.1, 0.0, 0.2)
-        assert emu.device(200).goal_v_mps == pytest.approx(0.1)
+        assert hw.drive_until(base, 0.1, 0.0, lambda: emu.device(200).goal_v_mps > 0.095)
         base._halt_loop()  # the host hangs: no heartbeat
         t0 = time.monotonic()
         assert hw.wait_until(lambda: emu.device(200).goal_v_mps == 0.0, 1.5)

@@ -73,6 +73,8 @@ def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
                                                            if k not in ("format", "options")}}
     meta["format_version"] = FORMAT_VERSION
     atomic_write_json(_json_path(p), meta, keep_previous=False)
+    for f in (p, _json_path(p)):  # model files are shared data: readable by everyone
+        f.chmod(0o644)
     return p
 
 
