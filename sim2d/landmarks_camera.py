@@ -10,9 +10,11 @@ For each camera frame (thesis 6.4.3):
    median when most of them return; when most pass through (an open door), the wall
    line fitted through the returns beside the gap, intersected with the bearing.
    The LDS-01 and the camera look the same way from nearly the same point;
-4. its identity is the plate's text read by Tesseract (through ``pytesseract``,
-   when installed), otherwise an appearance descriptor of the box: a normalised
-   8 x 4 grey thumbnail and a 12-bin hue histogram, compared by cosine similarity.
+4. its identity is the plate's text -- as reported by the detector in
+   ``box.extra["text"]`` if it reads text (the oracle does), else read by Tesseract
+   (through ``pytesseract``, when installed) -- otherwise an appearance descriptor of
+   the box: a normalised 8 x 4 grey thumbnail and a 12-bin hue histogram, compared
+   by cosine similarity.
 
 The result is a list of :class:`sim2d.slam.landmarks.LandmarkObservation` for the
 SLAM back end, which uses re-observed landmarks as loop closure candidates
@@ -57,7 +59,8 @@ class LandmarkCameraOptions:
     ocr : bool
         Read plate text with Tesseract when pytesseract and the tesseract binary exist.
     min_plate_width_px : int
-        Narrower plates are not read (too few pixels for OCR); they get a descriptor.
+        Narrower plates are not read (too few pixels for OCR), whoever reads them
+        (Tesseract or a detector reporting text); they get a descriptor.
     max_range_m : float
         Landmarks farther than this are dropped, metres.
     """
@@ -223,7 +226,11 @@ class LandmarkCamera:
             if rng > self.options.max_range_m:
                 continue
             text = None
-            if kind == "plate" and self.ocr and b.w >= self.options.min_plate_width_px:
+            legible = kind == "plate" and b.w >= self.options.min_plate_width_px
+            given = (getattr(b, "extra", None) or {}).get("text") if legible else None
+            if given:  # the detector read it (e.g. the oracle's ground truth)
+                text = str(given)
+            elif legible and self.ocr:
                 text = read_text(image, (b.x, b.y, b.w, b.h))
             desc = None if text else appearance_descriptor(image, (b.x, b.y, b.w, b.h))
             score = getattr(b, "score", None)
@@ -282,8 +289,9 @@ class OracleDetector:
     """A perfect "detector": the renderer's ground-truth boxes of the latest frame.
 
     For ablations (how well does the SLAM close loops when perception is perfect?)
-    and for demos before a detector model is trained. It is *not* a vision result:
-    anything measured with it says nothing about the ACF detector.
+    and for demos before a detector model is trained. Plate boxes carry their true
+    text in ``extra["text"]`` (perfect OCR). It is *not* a vision result: anything
+    measured with it says nothing about the ACF detector or Tesseract.
 
     Parameters
     ----------

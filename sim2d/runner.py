@@ -701,9 +701,10 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
     base.stop()
     goals: list[GoalOutcome] = []
     if task == "goto":
+        gx = getattr(ctrl, "goal_xy", None)
         out = getattr(ctrl, "outcome", None) or GoalOutcome(
-            str(goal), None if ctrl.target is None else tuple(map(float, ctrl.target)),
-            False, "timeout", base.time_s)
+            str(goal), None if gx is None else (float(gx[0]), float(gx[1])), False,
+            "timeout" if gx is not None else "timeout: landmark not found yet", base.time_s)
         if out.target_xy is not None:
             tp = base.true_pose()
             out.final_distance_m = float(np.hypot(tp[0] - out.target_xy[0],

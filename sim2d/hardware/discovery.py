@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import glob
 import os
+import select
 from dataclasses import dataclass, field
 
 import serial
@@ -62,16 +63,33 @@ def candidate_ports(patterns: tuple[str, ...] = PORT_PATTERNS) -> list[str]:
 
 
 class TimeoutPort(PortHandler):
-    """dynamixel-sdk's ``PortHandler`` with ``margin_ms`` added to every packet timeout.
+    """dynamixel-sdk's ``PortHandler`` with a timeout margin and a polling wait.
 
     The SDK waits ``2 * 16 + 2`` ms plus the transfer time for a status packet, tuned for a
     USB latency timer of 16 ms. A busy host (or the emulator sharing the interpreter) can need
-    more; the margin trades a slower failure for fewer false timeouts.
+    more; ``margin_ms`` is added to every packet timeout, trading a slower failure for fewer
+    false timeouts.
+
+    The SDK also waits for a status packet by calling ``readPort`` in a tight loop on a
+    non-blocking port, which keeps a CPU core (and Python's GIL) busy for the whole wait.
+    Here ``readPort`` first waits up to ``poll_s`` for the port to become readable, so the
+    wait sleeps in ``select`` instead: less CPU on a Raspberry Pi, and other threads (the
+    control loop, the emulator) run meanwhile. The SDK's own timeout logic is unchanged.
     """
 
-    def __init__(self, port_name: str, margin_ms: float = 0.0) -> None:
+    def __init__(self, port_name: str, margin_ms: float = 0.0, poll_s: float = 0.001) -> None:
         super().__init__(port_name)
         self.margin_ms = float(margin_ms)
+        self.poll_s = float(poll_s)
+
+    def readPort(self, length):  # noqa: N802 - SDK name
+        ser = self.ser
+        if self.poll_s > 0 and ser is not None and ser.in_waiting == 0:
+            try:
+                select.select([ser.fileno()], [], [], self.poll_s)
+            except (OSError, ValueError):
+                pass  # closed underneath us: let the SDK's read report it
+        return super().readPort(length)
 
     def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK name
         super().setPacketTimeout(packet_length)

@@ -139,8 +139,8 @@ class SlamOptions:
     )
     loop_search_radius_m: float = 1.5
     loop_min_travel_m: float = 4.0
-    loop_min_score: float = 0.6
-    loop_min_inliers: float = 0.85
+    loop_min_score: float = 0.75
+    loop_min_inliers: float = 0.95
     loop_max_sigma_m: float = 0.03
     loop_min_constraint: float = 0.1
     loop_gate_base_m: float = 0.3

@@ -179,27 +179,32 @@ def test_real_york_urban_loads(shared_data):
 
 
 def test_lsun_json_round_trip(tmp_path):
-    a = Annotation("x.jpg", 64, 48, layout=LayoutAnnotation(corners=[[1, 2], [3, 4]],
-                                                            room_type=4), tags=["bedroom"])
+    pts = [[40, 30], [0, 40], [42, 0], [63, 38]]  # type 4, 0-based pixels
+    a = Annotation("x.jpg", 64, 48, layout=LayoutAnnotation(corners=pts, room_type=4),
+                   tags=["bedroom"])
     p = write_lsun_json([a], tmp_path / "val.json")
+    assert json.loads(p.read_text())["images"][0]["point"][0] == [41, 31]  # 1-based
     ds = load_lsun(p)
     b = ds.annotation(0)
     assert (b.width, b.height) == (64, 48) and b.layout.room_type == 4
-    assert np.allclose(b.layout.corners, [[1, 2], [3, 4]]) and b.tags == ["bedroom"]
+    assert np.allclose(b.layout.corners, pts) and b.tags == ["bedroom"]
+    assert sorted(b.layout.polygons) == ["floor", "middle", "right"]
 
 
 def test_lsun_toolkit_mat_struct_is_read(tmp_path):
     rec = np.zeros((1, 2), dtype=[("image", object), ("scene", object), ("type", object),
                                   ("point", object), ("resolution", object)])
-    rec[0, 0] = ("img1", "bedroom", np.array([[5]]), np.array([[10.0, 20.0], [30.0, 40.0]]),
-                 np.array([[48, 64]]))
+    pts = np.array([[40.0, 15], [1, 8], [64, 10], [41, 35], [1, 44], [64, 42]])  # type 5
+    rec[0, 0] = ("img1", "bedroom", np.array([[5]]), pts, np.array([[48, 64]]))
     rec[0, 1] = ("img2", "office", np.array([[0]]), np.zeros((8, 2)), np.array([[100, 200]]))
     sio.savemat(tmp_path / "training.mat", {"training": rec})
     write_image(tmp_path / "images" / "img1.jpg", np.zeros((48, 64, 3), np.uint8))
-    ds = load_lsun(tmp_path / "training.mat")
+    with pytest.warns(UserWarning, match=r"record 1 \(img2\): LSUN type 0: key points .* coincide"):
+        ds = load_lsun(tmp_path / "training.mat")  # img2's points all coincide
     assert len(ds) == 2
     assert ds.annotation(0).layout.room_type == 5 and ds.annotation(1).width == 200
-    assert np.allclose(ds.annotation(0).layout.corners, [[10, 20], [30, 40]])
+    assert np.allclose(ds.annotation(0).layout.corners, pts - 1)  # 1-based -> 0-based
+    assert len(ds.annotation(0).layout.polygons) == 4 and not ds.annotation(1).layout.polygons
     assert ds[0].image.shape == (48, 64, 3)
 
 

@@ -8,8 +8,7 @@ import pytest
 from sim2d.hardware.drills import SquareOptions, drive_square, navigate_to, plot_trajectory
 from workbench.errors import WorkbenchError
 
-QUICK = SquareOptions(side_m=0.1, speed_mps=0.2, turn_radps=2.5, slow_down_m=0.03,
-                      slow_down_rad=0.3, period_s=0.02)
+QUICK = SquareOptions(side_m=0.1, speed_mps=0.2, turn_radps=2.5, period_s=0.02)
 
 
 def _check_square(result, side, tol_m=0.01, tol_rad=0.02):

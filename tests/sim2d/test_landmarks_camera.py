@@ -133,3 +133,14 @@ def test_oracle_detector_locates_a_door_seen_down_the_corridor():
     a = pose[2] + o.bearing_rad
     xy = np.array(pose[:2]) + o.range_m * np.array([np.cos(a), np.sin(a)])
     assert np.hypot(*(xy - [7.5, 4.0])) < 0.5  # within the door's half width
+
+
+def test_text_reported_by_the_detector_is_used_as_the_identity():
+    box = FakeBox(300, 100, 40, 16, "text")
+    box.extra = {"text": "Room 3"}
+    tiny = FakeBox(315, 100, 10, 4, "text")
+    tiny.extra = {"text": "Room 4"}
+    cam = LandmarkCamera(320.0, 320.0, detector=FakeDetector([box, tiny]))
+    big, small = cam.observe(np.zeros((480, 640, 3), np.uint8), scan_with({0: 2.0, 1: 2.0}))
+    assert big.kind == "plate" and big.text == "Room 3" and big.descriptor is None
+    assert small.text is None and small.descriptor is not None  # 10 px: not legible

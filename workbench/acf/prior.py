@@ -78,6 +78,8 @@ def layout_confidences(layout: Any, shape: tuple[int, int]) -> np.ndarray:
         conf = _one_hot(np.asarray(lm))
     elif conf is None and isinstance(layout, np.ndarray):
         conf = layout if layout.ndim == 3 else _one_hot(layout)
+    elif conf is None and getattr(layout, "label_map", None) is not None:
+        conf = _one_hot(np.asarray(layout.label_map))  # a RoomLayout without confidences
     if conf is None:
         raise WorkbenchError(f"layout must be a RoomLayout, LayoutAnnotation, (H, W, 6) "
                              f"confidences or (H, W) label map, got {type(layout).__name__}")

@@ -187,18 +187,32 @@ def _collect_boxes(
 class _Images:
     """Prepared training images (mode applied), decoded on demand in two threads."""
 
-    def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2) -> None:
+    def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2,
+                 cache_mb: float = 1024) -> None:
         self.dataset = dataset
         self.prior = prior
         self.n_jobs = n_jobs
+        self.cache: dict[int, np.ndarray] = {}
+        self.budget = int(cache_mb * 2**20)
 
-    def prepare(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+    def image(self, i: int) -> np.ndarray:
+        """The decoded (or rendered) image, kept in memory while the budget allows."""
+        img = self.cache.get(i)
+        if img is not None:
+            return img
         try:
             img = as_rgb_uint8(self.dataset.image(i))
         except WorkbenchError:
             raise
         except Exception as e:  # a loader's own error: name the sample
             raise WorkbenchError(f"cannot read image {i} of {self.dataset.name}: {e}") from e
+        if img.nbytes <= self.budget:
+            self.cache[i] = img
+            self.budget -= img.nbytes
+        return img
+
+    def prepare(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+        img = self.image(i)
         if self.prior == "raw":
             return img, None
         ann = self.dataset.annotation(i)
@@ -357,14 +371,16 @@ def train_detector(
         x_pos.append(xp)
     # ---- stages
     detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior)
-    neg_sets = [ConcatDatasetIndex(dataset, negatives)]
+    neg_source = ConcatDatasetIndex(dataset, negatives)
+    sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256)] if negatives is not None
+                       else [])
     x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in
                                range(len(specs))]
     stage_log = []
     for stage, n_weak in enumerate(opts.n_weak):
         t0 = time.perf_counter()
-        new = _sample_negatives(detector, neg_sets[0], gts, stage, opts, gen, progress,
-                                n_jobs, prior)
+        new = _sample_negatives(detector, neg_source, sets, gts, stage, opts, gen, progress,
+                                n_jobs)
         for k in range(len(specs)):
             if len(new[k]):
                 x_neg[k] = np.concatenate([new[k], x_neg[k]])[: opts.n_acc_neg]
@@ -420,9 +436,9 @@ def _empty_trees() -> BoostedTrees:
                         np.zeros((0, 4), np.float32), np.zeros(0))
 
 
-def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, gts: list[_Gt],
-                      stage: int, opts: AcfOptions, gen: np.random.Generator, progress: bool,
-                      n_jobs: int, prior: str) -> list[np.ndarray]:
+def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list[_Images],
+                      gts: list[_Gt], stage: int, opts: AcfOptions, gen: np.random.Generator,
+                      progress: bool, n_jobs: int) -> list[np.ndarray]:
     """Random windows (stage 0) or hard negatives (later stages) for every model."""
     n_models = len(detector.models)
     want = opts.n_neg
@@ -431,7 +447,6 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, gts: list[
     pairs = source.pairs()
     order = gen.permutation(len(pairs))
     seeds = gen.integers(0, 2**31, len(pairs))
-    sets = [_Images(d, prior, 1) for d in source.parts]
     sh = opts.channels.shrink
     # few images: take more windows from each so that a stage still gets ~n_neg
     per_image = max(opts.n_per_neg, int(np.ceil(want / max(len(pairs), 1))))

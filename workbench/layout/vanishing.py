@@ -392,7 +392,8 @@ def estimate_vanishing_points(
     membership[np.flatnonzero(keep)] = member_kept
     frac = float(lengths[member_kept >= 0].sum() / lengths.sum())
     counts = np.bincount(member_kept[member_kept >= 0], minlength=3)
-    found = bool(counts[0] >= 2 and (counts[1] >= 2 or counts[2] >= 2))
+    # two supported directions fix the third by orthogonality
+    found = bool((counts >= 2).sum() >= 2)
     reason = "" if found else (
         f"segments support too few directions (per VP: {counts.tolist()}); not a Manhattan scene")
     return VanishingPoints(found, reason, d, vimg, float(fbest), pp, membership, frac)
