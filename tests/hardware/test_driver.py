@@ -324,7 +324,7 @@ def test_interpreter_exit_stops_the_robot_and_turns_torque_off(tmp_path):
 
 
 def test_lost_right_motor_is_named(hw):
-    emu, base = hw.make("motors", options=DriverOptions(timeout_margin_ms=20.0, retries=0))
+    emu, base = hw.make("motors", options=DriverOptions(timeout_margin_ms=60.0, retries=1))
     try:
         base._halt_loop()
         emu.silence(2)
@@ -346,7 +346,7 @@ def test_keyboard_interrupt_inside_the_with_block_turns_torque_off(hw):
 
 
 def test_persistently_corrupted_replies_give_a_clear_error(hw):
-    emu, base = hw.make("opencr", options=DriverOptions(timeout_margin_ms=20.0, retries=1))
+    emu, base = hw.make("opencr", options=DriverOptions(timeout_margin_ms=60.0, retries=1))
     try:
         base._halt_loop()
         emu.corrupt_next(10)

@@ -1,4 +1,4 @@
-"""LSUN room layout ground truth: room type (0..10) and corner key points.
+"""LSUN room layout ground truth: room type (0..10), key points and face polygons.
 
 The LSUN toolkit ships one MATLAB file per split (``training.mat``,
 ``validation.mat``, ``testing.mat``) holding a 1 x N struct array named like the
@@ -470,30 +470,74 @@ def lsun_type_and_keypoints(layout: LayoutAnnotation, width: int, height: int, *
     cents = {f: _centroid(p) for f, p in canon.items()}
     pts = np.full((LSUN_N_POINTS[t], 2), np.nan)
     lines = {}
-    for i, j, f, g in _type_lines(t):
+    type_lines = _type_lines(t)
+    degree = np.bincount([k for i, j, _, _ in type_lines for k in (i, j)],
+                         minlength=len(pts))
+    lines, missing = {}, []
+    for i, j, f, g in type_lines:
         edges = groups.get(frozenset((f, g)))
         if not edges:
-            raise WorkbenchError(f"LSUN type {t}: faces {f} and {g} share no edge in the "
-                                 "layout polygons")
+            if degree[i] == 1 and degree[j] == 1:
+                raise WorkbenchError(f"LSUN type {t}: faces {f} and {g} share no edge in the "
+                                     "layout polygons")
+            missing.append((i, j, f, g))
+            continue
         c, d = _fit_line(edges)
         if _cross(d, cents[f] - c) < 0:  # face f must lie left of i -> j (y down)
             d = -d
         lines[(i, j)] = (c, d)
     for k in range(len(pts)):
-        mine = [(ij, cd) for ij, cd in lines.items() if k in ij]
-        if len(mine) >= 2:  # a room corner: least-squares meeting point of its lines
+        mine = [cd for ij, cd in lines.items() if k in ij]
+        if degree[k] >= 2:  # a room corner: least-squares meeting point of its lines
+            if len(mine) < 2:
+                raise WorkbenchError(f"LSUN type {t}: room corner {k + 1} is fixed by fewer "
+                                     "than two face boundaries in the layout polygons")
             A = np.zeros((2, 2))
             b = np.zeros(2)
-            for _, (c, d) in mine:
+            for c, d in mine:
                 n = np.array([-d[1], d[0]])
                 A += np.outer(n, n)
                 b += np.outer(n, n) @ c
             pts[k] = np.linalg.lstsq(A, b, rcond=None)[0]
-        elif mine:
-            (i, j), (c, d) = mine[0]
-            span = _line_rect(c, d, width, height)
-            if span is None:
-                raise WorkbenchError(f"LSUN type {t}: the boundary of key point {k + 1} "
-                                     "misses the image")
-            pts[k] = c + (span[0] if k == i else span[1]) * d
+    for (i, j), (c, d) in lines.items():
+        for k in (i, j):
+            if degree[k] == 1:
+                span = _line_rect(c, d, width, height)
+                if span is None:
+                    raise WorkbenchError(f"LSUN type {t}: the boundary of key point {k + 1} "
+                                         "misses the image")
+                pts[k] = c + (span[0] if k == i else span[1]) * d
+    if missing:
+        _place_hidden_edges(t, pts, missing, degree, canon, width, height)
     return t, pts
+
+
+def _place_hidden_edges(t: int, pts: np.ndarray, missing: list, degree: np.ndarray,
+                        canon: dict[str, np.ndarray], width: int, height: int) -> None:
+    """Key points of boundaries that lie wholly outside the image (two faces that meet
+    only outside it, e.g. a floor sliver seen past a wall corner): any direction from
+    the room corner that keeps the line off the image gives the same faces, so each
+    is chosen, one after the other, among 144 directions to best reproduce the face
+    map of the input polygons; the point is put one image diagonal from the corner."""
+    target = LayoutAnnotation(polygons=canon).face_map(width, height)
+    diag = float(np.hypot(width, height))
+    angles = np.deg2rad(np.arange(0.0, 360.0, 2.5))
+    dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    ends = [(j if degree[i] >= 2 else i, i if degree[i] >= 2 else j)
+            for i, j, _, _ in missing]  # (border point, corner)
+    for m, c in ends:  # start outside the image, away from its centre
+        away = pts[c] - [width / 2, height / 2]
+        pts[m] = pts[c] + diag * away / max(np.hypot(*away), 1e-9)
+    for m, c in ends:
+        best, best_score = pts[m].copy(), -1
+        for u in dirs:
+            pts[m] = pts[c] + diag * u
+            try:
+                fm = LayoutAnnotation(polygons=lsun_face_polygons(t, pts, width, height)
+                                      ).face_map(width, height)
+            except WorkbenchError:
+                continue
+            score = int(np.count_nonzero(fm == target))
+            if score > best_score:
+                best, best_score = pts[m].copy(), score
+        pts[m] = best
