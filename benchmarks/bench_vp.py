@@ -7,8 +7,9 @@ sign-agnostic), the fractions within 2/5/10 degrees, the horizon-error AUC
 lu-vp-detect (Xiaohu Lu's 2-line exhaustive search, PyPI ``lu-vp-detect``)
 crashes on OpenCV 5, so it runs in its own virtual environment with OpenCV < 5
 (``opencv-contrib-python<5``, its declared dependency, pinned; created at
-``--venv`` on first use with pip) in a subprocess; it needs the focal length, which it is given (the true one). Ours is
-measured with the focal estimated and with it given.
+``--venv`` on first use with pip) in a subprocess; it needs the focal length,
+which it is given (the true one). Ours is measured with the focal estimated and
+with it given.
 
 Usage::
 

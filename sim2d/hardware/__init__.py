@@ -10,11 +10,12 @@ Modules: :mod:`~.protocol` (Protocol 2.0 packets), :mod:`~.control_tables` (XL43
 OpenCR ``turtlebot3_core``), :mod:`~.units` (conversions, kinematics), :mod:`~.emulator`
 (device bus on a pty), :mod:`~.driver` (:class:`DynamixelBase`, two backends),
 :mod:`~.safety` (limits, watchdog, exit hooks), :mod:`~.discovery` (ports, ping, models),
-:mod:`~.connect`, :mod:`~.widgets` (emergency stop).
+:mod:`~.connect`, :mod:`~.widgets` (emergency stop), :mod:`~.drills` (square, navigator goal).
 """
 
 from sim2d.hardware.connect import EmulatorFallbackWarning, connect
 from sim2d.hardware.discovery import candidate_ports, probe
+from sim2d.hardware.drills import SquareOptions, drive_square, in_background, navigate_to
 from sim2d.hardware.driver import (
     DirectMotorsBackend,
     DriverOptions,
@@ -47,6 +48,10 @@ __all__ = [
     "WheelState",
     "Emulator",
     "Limits",
+    "SquareOptions",
+    "drive_square",
+    "navigate_to",
+    "in_background",
     "HardwareError",
     "NoPortError",
     "PortPermissionError",
