@@ -24,11 +24,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     "synth",
     "datasets",
     "evaluate",
+    "layout",
+    "detector",
+    "label",
     "reproduce",
     "sim",
-    "layout",
-    "label",
-    "detector",
 )
 
 

@@ -18,7 +18,12 @@ from workbench.datasets.coco import (
 from workbench.datasets.csv_boxes import load_csv_boxes, write_csv_boxes
 from workbench.datasets.folder import load_folder
 from workbench.datasets.hedau import HedauDataset, load_hedau
-from workbench.datasets.lsun import load_lsun, write_lsun_json
+from workbench.datasets.lsun import (
+    load_lsun,
+    lsun_face_polygons,
+    lsun_type_and_keypoints,
+    write_lsun_json,
+)
 from workbench.datasets.spec import SCHEMES, load, parse_spec
 from workbench.datasets.yolo import load_yolo, write_yolo
 from workbench.datasets.yorkurban import load_yorkurban
@@ -43,6 +48,8 @@ __all__ = [
     "load_yorkurban",
     "load_lsun",
     "write_lsun_json",
+    "lsun_face_polygons",
+    "lsun_type_and_keypoints",
     "load_folder",
     "load",
     "parse_spec",
