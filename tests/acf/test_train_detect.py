@@ -164,3 +164,15 @@ def test_unknown_option_in_a_model_file_is_an_error(toy_detector, tmp_path):
     (tmp_path / "m.json").write_text(json.dumps(meta))
     with pytest.raises(WorkbenchError, match="did you mean 'casc_thr'"):
         load_detector(tmp_path / "m")
+
+
+def test_shipped_model_loads_detects_and_names_its_data():
+    from workbench.acf import default_model_path
+
+    det = load_detector()
+    assert det.classes == ["door", "text", "sign"]
+    assert default_model_path().stat().st_size < 10 * 2**20
+    assert any("doordetect" in d for d in det.metadata["training_data"])
+    img = toy_dataset(1, size=(240, 320), rng=9)[0].image
+    boxes = det.detect(img)
+    assert all(b.label in det.classes and 0 <= b.score <= 1 for b in boxes)
