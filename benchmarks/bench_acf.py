@@ -99,12 +99,27 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
     ap.add_argument("--skip-train", action="store_true", help="skip the training figure")
+    ap.add_argument("--cv", default=None, metavar="SPEC",
+                    help="instead: 2-fold cross-validated AP/LAMR of one class on SPEC")
+    ap.add_argument("--cv-class", default="door")
+    ap.add_argument("--n-weak", default="32,128,512")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     from workbench.acf import AcfOptions, load_detector, train_detector
     from workbench.acf.evaluate import evaluate_detector
     from workbench.acf.toy import toy_dataset
 
+    if args.cv:
+        from workbench.acf.evaluate import cross_validate
+        from workbench.datasets import load
+
+        nw = tuple(int(v) for v in args.n_weak.split(","))
+        opts = AcfOptions(n_weak=nw, n_neg=3000, n_acc_neg=6000)
+        t0 = time.perf_counter()
+        res = cross_validate(load(args.cv), classes=[args.cv_class], k=2, options=opts)
+        print(f"2-fold CV {args.cv} n_weak {nw}: {res[args.cv_class].summary()} "
+              f"({time.perf_counter() - t0:.0f} s)")
+        return 0
     n_train = 40 if args.quick else args.train_images
     print("== 1. detection, 640x480, one thread")
     try:

@@ -40,6 +40,7 @@ def atomic_write_bytes(
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode(p))
         if keep_previous and p.exists():
             bak = p.with_name(p.name + ".bak")
             _copy(p, bak)
@@ -51,6 +52,17 @@ def atomic_write_bytes(
             pass
         raise WorkbenchError(f"cannot write file: {e.strerror or e}", path=p) from e
     return p
+
+
+def _file_mode(p: Path) -> int:
+    """The mode of the file being replaced, or the umask default for a new file
+    (mkstemp creates 0600 files, which would hide labels from a group)."""
+    try:
+        return p.stat().st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def _copy(src: Path, dst: Path) -> None:

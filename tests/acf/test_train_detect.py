@@ -176,3 +176,15 @@ def test_shipped_model_loads_detects_and_names_its_data():
     img = toy_dataset(1, size=(240, 320), rng=9)[0].image
     boxes = det.detect(img)
     assert all(b.label in det.classes and 0 <= b.score <= 1 for b in boxes)
+
+
+def test_cross_validation_covers_every_image_once():
+    from workbench.acf.evaluate import cross_validate
+
+    ds = toy_dataset(12, classes=("door",), rng=3)
+    res = cross_validate(ds, classes=["door"], k=2,
+                         options=AcfOptions(n_weak=(4, 8), n_neg=200, n_acc_neg=400, n_jitter=0))
+    assert res["door"].n_images == 12
+    assert res["door"].n_gt == sum(len(a.boxes) for a in ds.annotations())
+    with pytest.raises(WorkbenchError, match="k must be in 2..12"):
+        cross_validate(ds, classes=["door"], k=1)

@@ -73,3 +73,20 @@ def test_read_json_names_malformed_file(tmp_path):
     p.write_text('{"a": 1,,}')
     with pytest.raises(WorkbenchError, match="m.json: malformed JSON at line 1"):
         read_json(p)
+
+
+def test_atomic_write_creates_files_with_the_umask_default_mode(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        p = atomic_write_text(tmp_path / "a.json", "{}")
+    finally:
+        os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o644
+
+
+def test_atomic_write_keeps_the_mode_of_the_replaced_file(tmp_path):
+    p = tmp_path / "a.json"
+    p.write_text("{}")
+    p.chmod(0o640)
+    atomic_write_text(p, "[]")
+    assert p.stat().st_mode & 0o777 == 0o640

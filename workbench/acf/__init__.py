@@ -14,6 +14,7 @@ Examples
 
 from workbench.acf.channels import channel_names, compute_channels
 from workbench.acf.detect import Detector, ShapeModel, nms
+from workbench.acf.evaluate import detect_dataset, evaluate_detector
 from workbench.acf.model_io import default_model_path, load_detector, save_detector
 from workbench.acf.options import PRIOR_MODES, AcfOptions, ChannelOptions, PyramidOptions
 from workbench.acf.pyramid import Pyramid, chns_pyramid, estimate_lambdas
@@ -30,6 +31,8 @@ __all__ = [
     "ShapeSpec",
     "Pyramid",
     "train_detector",
+    "evaluate_detector",
+    "detect_dataset",
     "load_detector",
     "save_detector",
     "default_model_path",

@@ -8,7 +8,7 @@ from workbench.acf.detect import Detector
 from workbench.annotation import Box
 from workbench.datasets.base import Dataset
 
-__all__ = ["detect_dataset", "evaluate_detector"]
+__all__ = ["detect_dataset", "evaluate_detector", "cross_validate"]
 
 
 def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool = True,
@@ -53,3 +53,34 @@ def evaluate_detector(detector: Detector, dataset: Dataset, *, iou: float = 0.5,
             g.append(Box(b.x, b.y, b.w, b.h, b.label, ignore=b.ignore or small))
         gts.append(g)
     return evaluate_detections(preds, gts, iou=iou, classes=classes)
+
+
+def cross_validate(dataset: Dataset, *, classes: Sequence[str], k: int = 2,
+                   options=None, prior: str = "raw", rng: int = 0, iou: float = 0.5):
+    """k-fold cross-validated :class:`~workbench.metrics.DetectionEval` per class.
+
+    Images are shuffled with ``rng`` and split in ``k`` folds; each fold is detected
+    by a detector trained on the others, and the detections of all folds are
+    evaluated together.
+    """
+    import numpy as np
+
+    from workbench.acf.train import train_detector
+    from workbench.errors import WorkbenchError
+    from workbench.metrics import evaluate_detections
+
+    if not 2 <= k <= len(dataset):
+        raise WorkbenchError(f"k must be in 2..{len(dataset)}, got {k}")
+    idx = np.random.default_rng(rng).permutation(len(dataset))
+    folds = np.array_split(idx, k)
+    preds: list[list[Box]] = [[] for _ in range(len(dataset))]
+    for f in range(k):
+        train = np.concatenate([folds[j] for j in range(k) if j != f])
+        det = train_detector(dataset.subset(train.tolist()), classes=classes, options=options,
+                             prior=prior, progress=False, rng=rng)
+        for i, p in zip(folds[f], detect_dataset(det, dataset.subset(folds[f].tolist())),
+                        strict=True):
+            preds[int(i)] = p
+    gts = [[Box(b.x, b.y, b.w, b.h, b.label, ignore=b.ignore or min(b.w, b.h) < 8)
+            for b in a.boxes if b.label in classes] for a in dataset.annotations()]
+    return evaluate_detections(preds, gts, iou=iou, classes=list(classes))

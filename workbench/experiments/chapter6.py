@@ -33,6 +33,7 @@ __all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_in
 
 EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
 PRIORS = ("raw", "overlay", "prior")
+THESIS_TRAIN_SIZES = (130, 170, 300, 900)
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class ReproduceOptions:
     folds : int
         Cross-validation folds for real data.
     width, height : int
-        Size of the synthetic images (the thesis's 640 x 480).
+        Size of the synthetic images (the thesis's 640 x 480; quick runs use half).
     acf : dict
         :class:`workbench.acf.AcfOptions` overrides for every detector.
     """
@@ -82,19 +83,25 @@ class ReproduceOptions:
     @property
     def sizes(self) -> dict[str, Any]:
         if self.quick:
-            return {"fe_sequences": 4, "fe_frames": 8, "fe_test": 16,
-                    "train_sizes": (16, 24, 40, 64), "ts_test": 16,
-                    "doors": (64, 24), "text_sign": (64, 24), "real_max": 60}
+            return {"fe_sequences": 3, "fe_frames": 6, "fe_test": 12,
+                    "train_sizes": (12, 18, 32, 48), "ts_test": 12,
+                    "doors": (48, 16), "text_sign": (48, 16), "real_max": 48}
         return {"fe_sequences": 13, "fe_frames": 10, "fe_test": 50,
                 "train_sizes": (130, 170, 300, 900), "ts_test": 50,
                 "doors": (900, 300), "text_sign": (500, 150), "real_max": None}
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """``(width, height)`` of the synthetic images: half size in quick runs."""
+        return (self.width // 2, self.height // 2) if self.quick else (self.width, self.height)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
 def _synth(preset: str, n: int, seed: int, o: ReproduceOptions, **extra: Any) -> str:
-    q = "&".join([f"n={n}", f"seed={seed}", f"width={o.width}", f"height={o.height}"]
+    width, height = o.image_size
+    q = "&".join([f"n={n}", f"seed={seed}", f"width={width}", f"height={height}"]
                  + [f"{k}={v}" for k, v in extra.items()])
     return f"synth:{preset}?{q}"
 
@@ -122,11 +129,13 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
             for d in ("exact", *DETECTORS)]
     if "training_size" in o.experiments:
         test = _synth("doors", s["ts_test"], test_seed, o, visibility="full")
+        # rows are named by the thesis's sizes; quick runs train on smaller ones
         out["training_size"] = [
-            (str(n), Task("detect", train_and_evaluate,
-                          dict(train=_synth("doors", n, seed, o, visibility="full"), test=test,
-                               classes=["door"], prior="raw", acf=acf, seed=seed)))
-            for n in s["train_sizes"]]
+            (str(thesis_n), Task("detect", train_and_evaluate,
+                                 dict(train=_synth("doors", n, seed, o, visibility="full"),
+                                      test=test, classes=["door"], prior="raw", acf=acf,
+                                      seed=seed)))
+            for thesis_n, n in zip(THESIS_TRAIN_SIZES, s["train_sizes"])]
     if "scene_analysis" in o.experiments:
         rows = []
         cases = {

@@ -80,14 +80,15 @@ def _training_size_section(rows: dict[str, Any]) -> list[Any]:
 
     from workbench.experiments.report import png_of
 
-    table = Table("Effect of training size (thesis 6.2.2)", ["train images", *THESIS_COLS,
-                                                              "train s"], [])
+    table = Table("Effect of training size (thesis 6.2.2)",
+                  ["thesis train images", "our train images", *THESIS_COLS, "train s"], [])
     sizes, aps, lamrs = [], [], []
     for name, r in rows.items():
         ap, lamr = _mean_ev(r)
-        table.rows.append([name, *thesis_columns("training_size", name, ap, lamr),
+        table.rows.append([name, r.get("n_train_images"),
+                           *thesis_columns("training_size", name, ap, lamr),
                            r.get("train_seconds")])
-        sizes.append(int(name))
+        sizes.append(int(r.get("n_train_images") or name))
         aps.append(np.nan if ap is None else ap)
         lamrs.append(np.nan if lamr is None else lamr)
     fig, ax = plt.subplots(figsize=(5, 3.5))
@@ -106,8 +107,7 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
     figs = []
     for name, r in rows.items():
         ap, lamr = _mean_ev(r)
-        thesis_row = name.replace("/raw", "/raw")
-        table.rows.append([name, *thesis_columns("scene_analysis", thesis_row, ap, lamr),
+        table.rows.append([name, *thesis_columns("scene_analysis", name, ap, lamr),
                            r.get("train_seconds"), r.get("detect_seconds_per_image")])
     for case in sorted({n.split("/")[0] for n in rows}):
         curves = []
@@ -145,6 +145,87 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
                                float(np.mean(lam)) if lam else None,
                                float(np.std(lam)) if lam else None, n])
     return [table]
+
+
+def _sample_figure(title: str, name: str, result: dict[str, Any]) -> Figure | None:
+    """The first test images of a result with detections (thesis style) and ground truth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from workbench.annotation import Box
+    from workbench.datasets import load
+    from workbench.experiments.report import png_of
+    from workbench.viz import draw_boxes
+
+    samples = result.get("samples") or []
+    if not samples:
+        return None
+    ds = load(result["test"])
+    fig, axes = plt.subplots(1, len(samples), figsize=(4 * len(samples), 3.2), squeeze=False)
+    for ax, sample in zip(axes[0], samples):
+        image = ds.image(sample["index"])
+        gt = [Box(*b[:4], label=b[4]) for b in sample["gt"]]
+        pred = [Box(*b[:4], label=b[4], score=b[5]) for b in sample["pred"][:5]]
+        shown = draw_boxes(draw_boxes(image, gt, labels=False, colours={b.label: (0, 255, 0)
+                                                                        for b in gt}), pred)
+        ax.imshow(shown)
+        ax.axis("off")
+    fig.suptitle(f"{title} (green: ground truth; top 5 detections with confidence)")
+    return Figure(title, png_of(fig), name)
+
+
+def _samples_section(results: dict[str, dict[str, Any]]) -> list[Any]:
+    items: list[Any] = []
+    scene = results.get("scene_analysis", {})
+    for row in ("doors-full/prior", "doors-partial/prior", "text-sign/prior"):
+        if row in scene:
+            fig = _sample_figure(f"Sample detections: {row}", "samples_" + row.replace("/", "_"),
+                                 scene[row])
+            if fig is not None:
+                items.append(fig)
+    return items
+
+
+def _layout_section(seed: int, quick: bool) -> list[Any]:
+    """Room layout recovery on a synthetic room: the thesis's figures 5.7 to 5.9."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from workbench.datasets import load
+    from workbench.experiments.report import png_of
+    from workbench.layout import recover
+    from workbench.layout.plots import (
+        plot_best_box,
+        plot_candidate_grid,
+        plot_surface_labels,
+        plot_vanishing_lines,
+    )
+    from workbench.metrics import hedau_pixel_error
+
+    size = "width=320&height=240" if quick else "width=640&height=480"
+    room = load(f"synth:rooms?n=1&seed={seed + 7}&{size}")[0]
+    layout = recover(room.image)
+    if not layout.found:
+        return [f"Layout recovery found no layout on the sample room: {layout.reason}"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    plot_vanishing_lines(axes[0], room.image, layout)
+    plot_best_box(axes[1], room.image, layout)
+    plot_surface_labels(axes[2], room.image, layout)
+    for ax, t in zip(axes, ("vanishing lines by VP", "best box (fig. 5.8)",
+                            "surface labels (fig. 5.9)")):
+        ax.set_title(t)
+        ax.axis("off")
+    gt = room.annotation.layout.face_map(room.image.shape[1], room.image.shape[0])
+    err = hedau_pixel_error(layout.label_map, gt).error
+    grid = plot_candidate_grid(room.image, layout)
+    timing = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in layout.timings.items())
+    return [Figure("Room layout recovery", png_of(fig), "layout_recovery"),
+            Figure("Top candidates with scores (fig. 5.7)", png_of(grid), "layout_candidates"),
+            f"Hedau pixel error on this room: {err:.3f}. Timings: {timing}."]
 
 
 SECTIONS = {
@@ -191,6 +272,11 @@ def reproduce(
     for experiment, rows in results.items():
         heading, build = SECTIONS[experiment]
         report.sections.append((heading, build(rows)))
+    samples = _samples_section(results)
+    if samples:
+        report.sections.append(("Sample detections", samples))
+    report.sections.append(("Room layout recovery (thesis 5.3.1)",
+                            _layout_section(options.seed, options.quick)))
     seconds = time.perf_counter() - t0
     report.sections.append(("Run", [
         Table("Timings", ["experiment", "seconds"], [[k, v] for k, v in timings.items()]

@@ -1,0 +1,30 @@
+"""End to end: the README's main job, ``workbench reproduce --quick``, on generated data."""
+
+import json
+
+from workbench.cli import main
+
+
+def test_reproduce_quick_writes_the_report_and_a_second_run_reuses_the_cache(tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "1", "--no-progress",
+                 "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    md = (out / "report.md").read_text()
+    for heading in ("Feature extractors", "Effect of training size", "Scene analysis + ACF"):
+        assert heading in md
+    assert "| 900 | 48 |" in md  # the thesis row of 900 images, trained on 48 in quick runs
+    assert "0.800" in md  # the thesis's raw door AP (6.2.2) stands beside ours
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 3
+    rows = first["experiments"]["scene_analysis"]
+    assert set(rows) == {f"{c}/{p}" for c in ("doors-full", "doors-partial", "text-sign")
+                         for p in ("raw", "overlay", "prior")}
+    assert first["cache_misses"] > 0
+
+    assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "1", "--no-progress",
+                 "--json"]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["cache_misses"] == 0
+    assert second["cache_hits"] == first["cache_misses"] + first["cache_hits"]
+    assert second["experiments"] == first["experiments"]
