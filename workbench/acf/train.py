@@ -30,7 +30,6 @@ from typing import Any
 import cv2
 import numpy as np
 
-from workbench.acf._kernels import window_features
 from workbench.acf.boosting import BoostedTrees, train_boosted
 from workbench.acf.channels import compute_channels, conv_tri
 from workbench.acf.detect import Detector, ShapeModel, nms, scan_pyramid
@@ -48,7 +47,7 @@ from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
-__all__ = ["train_detector", "crop_window", "box_iou"]
+__all__ = ["train_detector", "crop_window", "window_crops", "box_iou"]
 
 
 @dataclass
@@ -188,11 +187,13 @@ class _Images:
     """Prepared training images (mode applied), decoded on demand in two threads."""
 
     def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2,
-                 cache_mb: float = 1024) -> None:
+                 cache_mb: float = 1024, layouts: str = "recover") -> None:
         self.dataset = dataset
         self.prior = prior
         self.n_jobs = n_jobs
+        self.layouts = layouts
         self.cache: dict[int, np.ndarray] = {}
+        self.prepared: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         self.budget = int(cache_mb * 2**20)
 
     def image(self, i: int) -> np.ndarray:
@@ -212,18 +213,31 @@ class _Images:
         return img
 
     def prepare(self, i: int) -> tuple[np.ndarray, np.ndarray | None]:
-        img = self.image(i)
+        """The image the channels see and the prior channels (float16 in the cache)."""
         if self.prior == "raw":
-            return img, None
+            return self.image(i), None
+        hit = self.prepared.get(i)
+        if hit is not None:
+            return hit[0], None if hit[1] is None else hit[1].astype(np.float32)
+        img = self.image(i)
         ann = self.dataset.annotation(i)
-        if ann.layout is not None and (ann.layout.label_map is not None
-                                       or ann.layout.fields is not None or ann.layout.polygons):
+        has = ann.layout is not None and (ann.layout.label_map is not None
+                                          or ann.layout.fields is not None
+                                          or bool(ann.layout.polygons))
+        if self.layouts == "annotation" and has:
             conf = layout_confidences(ann.layout, img.shape[:2])
         else:
+            # the layout detect() uses when none is given: train and test alike
             conf = recover_confidences(img)
         if self.prior == "overlay":
-            return overlay_image(img, conf), None
-        return img, prior_channels(conf)
+            out: tuple[np.ndarray, np.ndarray | None] = (overlay_image(img, conf), None)
+        else:
+            out = (img, prior_channels(conf).astype(np.float16))
+        size = out[0].nbytes + (0 if out[1] is None else out[1].nbytes)
+        if i in self.cache and size <= self.budget:
+            self.prepared[i] = out
+            self.budget -= size
+        return out[0], None if out[1] is None else out[1].astype(np.float32)
 
     def map(self, fn, indices: Sequence[int]) -> Iterator[Any]:
         """``fn(i, image, extra)`` over indices, two images in flight."""
@@ -257,6 +271,7 @@ def train_detector(
     rng: int | np.random.Generator | None = 0,
     negatives: Dataset | None = None,
     n_jobs: int = 2,
+    layouts: str = "recover",
 ) -> Detector:
     """Train a multi-class, multi-aspect ACF detector.
 
@@ -280,6 +295,12 @@ def train_detector(
         Extra images without the classes, for negatives only.
     n_jobs : int
         Images prepared in parallel (threads).
+    layouts : {"recover", "annotation"}
+        Layouts of the training images in ``overlay`` / ``prior`` modes:
+        ``recover`` (default) runs :func:`workbench.layout.recover`, exactly what
+        :meth:`Detector.detect` does when no layout is given, so training and
+        test images see the same kind of layout; ``annotation`` uses the
+        annotated layouts when present (then pass ``layout=`` to ``detect``).
 
     Returns
     -------
@@ -299,6 +320,8 @@ def train_detector(
         raise WorkbenchError("classes must name at least one class, e.g. classes=['door']")
     if prior not in PRIOR_MODES:
         raise WorkbenchError(f"prior must be one of {PRIOR_MODES}, got {prior!r}")
+    if layouts not in ("recover", "annotation"):
+        raise WorkbenchError(f"layouts must be 'recover' or 'annotation', got {layouts!r}")
     if len(dataset) == 0:
         raise WorkbenchError(f"training set {dataset.name!r} has no images", path=dataset.name)
     if negatives is not None and len(negatives) == 0:
@@ -321,7 +344,7 @@ def train_detector(
                            model_ds=opts.model_ds, pad_frac=opts.model_ds_pad_frac,
                            n_shapes=1 if opts.model_ds is not None else opts.n_shapes)
         specs.extend(s)
-    images = _Images(dataset, prior, n_jobs)
+    images = _Images(dataset, prior, n_jobs, layouts=layouts)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:
         pick = gen.choice(len(dataset), min(6, len(dataset)), replace=False)
@@ -372,7 +395,8 @@ def train_detector(
     # ---- stages
     detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior)
     neg_source = ConcatDatasetIndex(dataset, negatives)
-    sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256)] if negatives is not None
+    sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts)]
+                       if negatives is not None
                        else [])
     x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in
                                range(len(specs))]
@@ -417,6 +441,7 @@ def train_detector(
         "stages": stage_log,
         "train_seconds": round(time.perf_counter() - t_start, 1),
         "rng": rng if isinstance(rng, int) else None,
+        "layouts": layouts if prior != "raw" else None,
     })
     return detector
 
@@ -474,7 +499,11 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
                 out.append(np.zeros((0, 0), np.float32))
                 continue
             keep = nms(b, score, overlap=opts.nms_overlap)[:per_image]
-            out.append(_features_at(pyr, m.spec, where[keep], sh))
+            # features of a window cropped from the image exactly like a positive
+            # (acfTrain's sampleWins): windows read from the (approximated, zero-padded)
+            # pyramid differ systematically from the crops, and boosting learns that
+            # difference instead of the object
+            out.append(window_crops(img, b[keep], m.spec, extra=ex, options=opts))
         return out
 
     chunk = max(2, 2 * n_jobs)
@@ -494,6 +523,24 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
     if hasattr(bar, "close"):
         bar.close()
     return [np.concatenate(g) if g else np.zeros((0, 0), np.float32) for g in got]
+
+
+def window_crops(image: np.ndarray, boxes_xywh: np.ndarray, spec: ShapeSpec, *,
+                 extra: np.ndarray | None = None,
+                 options: AcfOptions | None = None) -> np.ndarray:
+    """Features of object windows cropped from an image like positives -> (n, F) float32.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB (the prepared image of the prior mode)
+    boxes_xywh : (n, 4) ndarray, object windows (x, y, w, h) in pixels
+    spec : ShapeSpec of the model
+    extra : (H, W, K) float32 prior channels, optional
+    """
+    b = np.asarray(boxes_xywh, float).reshape(-1, 4)
+    if len(b) == 0:
+        return np.zeros((0, 0), np.float32)
+    return np.stack([crop_window(image, box, spec, extra=extra, options=options) for box in b])
 
 
 def _random_windows(pyr: Pyramid, spec: ShapeSpec, sh: int, n: int,
@@ -517,16 +564,6 @@ def _random_windows(pyr: Pyramid, spec: ShapeSpec, sh: int, n: int,
     return b, np.stack([lev, rows, cols], axis=1).astype(np.int64)
 
 
-def _features_at(pyr: Pyramid, spec: ShapeSpec, where: np.ndarray, sh: int) -> np.ndarray:
-    mh, mw = spec.model_ds_pad[0] // sh, spec.model_ds_pad[1] // sh
-    out = []
-    for lev in np.unique(where[:, 0]):
-        sel = where[where[:, 0] == lev]
-        out.append(window_features(pyr.data[int(lev)], sel[:, 1].astype(np.int64),
-                                   sel[:, 2].astype(np.int64), mh, mw))
-    return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
-
-
 def _calibrate(scores_pos: np.ndarray, scores_neg: np.ndarray) -> tuple[float, float]:
     """Logistic fit ``P(object | score)`` on the training scores (Platt scaling)."""
     from sklearn.linear_model import LogisticRegression
@@ -535,5 +572,15 @@ def _calibrate(scores_pos: np.ndarray, scores_neg: np.ndarray) -> tuple[float, f
     y = np.r_[np.ones(len(scores_pos)), np.zeros(len(scores_neg))]
     if len(np.unique(y)) < 2:
         return (1.0, 0.0)
-    lr = LogisticRegression(C=1.0).fit(x, y)
-    return (float(lr.coef_[0, 0]), float(lr.intercept_[0]))
+    lr = LogisticRegression(C=1.0, class_weight="balanced").fit(x, y)
+    a, b = float(lr.coef_[0, 0]), float(lr.intercept_[0])
+    # training scores are nearly separable: an unbounded slope squashes every
+    # confidence to 0 or 1 (ties that destroy the ranking a PR curve needs). Keep
+    # |a * s + b| <= 12 over the training scores so the confidence stays strictly
+    # monotone in the boosted score (float64 resolves sigmoid(z) up to z ~ 36).
+    span = float(np.abs(x).max()) if len(x) else 1.0
+    a_max = 12.0 / max(span, 1e-6)
+    if a > a_max:
+        b *= a_max / a
+        a = a_max
+    return (max(a, 1e-6), b)

@@ -121,7 +121,7 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
     if "feature_extractors" in o.experiments:
         n = s["fe_sequences"] * s["fe_frames"]
         seq = _synth("corridor", n, seed, o, frames_per_sequence=s["fe_frames"])
-        test = _synth("doors", s["fe_test"], test_seed, o, visibility="full")
+        test = _synth("corridor", s["fe_test"], test_seed, o, frames_per_sequence=s["fe_frames"])
         out["feature_extractors"] = [
             (d, Task("propagate", propagate_train_and_evaluate,
                      dict(sequences=seq, test=test, detector=d, classes=["door"], acf=acf,
