@@ -44,8 +44,8 @@ def test_negatives_are_cropped_like_positives(monkeypatch):
 
 
 def test_toy_doors_are_found_on_their_training_images(toy_detector, toy_train):
-    """With bug 1 the positives' own windows scored far below their crops: recall at
-    IoU 0.5 on the training images stayed low however many trees were trained."""
+    """End to end: the soft cascade keeps the training doors' own pyramid windows and
+    they map back onto the boxes (IoU >= 0.5)."""
     found = n = 0
     for i in range(len(toy_train)):
         gt = np.array([b.xywh for b in toy_train.annotation(i).boxes if b.label == "door"])

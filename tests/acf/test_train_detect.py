@@ -141,7 +141,8 @@ def test_prior_mode_uses_the_layout_channels_and_gating():
         anns.append(Annotation(a.file_name, a.width, a.height, a.boxes,
                                layout=LayoutAnnotation(label_map=lm)))
     lds = ListDataset(anns, [ds.image(i) for i in range(len(ds))], name="with-layout")
-    det = train_detector(lds, classes=["door"], options=FAST, prior="prior", progress=False)
+    det = train_detector(lds, classes=["door"], options=FAST, prior="prior", progress=False,
+                         layouts="annotation")
     assert det.prior == "prior"
     n_feat = det.models[0].trees.fids.max()
     assert n_feat < 13 * np.prod(np.array(det.models[0].spec.model_ds_pad) // 4)

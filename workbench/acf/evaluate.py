@@ -11,13 +11,19 @@ from workbench.datasets.base import Dataset
 __all__ = ["detect_dataset", "evaluate_detector", "cross_validate"]
 
 
-def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool = True,
+def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool | None = None,
                    progress: bool = False) -> list[list[Box]]:
-    """Detections of every image; the annotation's layout is passed when present.
+    """Detections of every image.
 
-    With ``use_layout=False`` (or no layout in the annotation) the overlay and
-    prior modes recover the layout with :func:`workbench.layout.recover`.
+    ``use_layout=True`` passes the annotation's layout (when present) to the
+    overlay and prior modes; with ``False`` (or no layout in the annotation) they
+    recover it with :func:`workbench.layout.recover`. None (default): the layout
+    source the detector was trained with (``metadata["layouts"]``, ``recover``
+    unless trained with ``layouts="annotation"``), so test images see the same
+    kind of layout as the training images.
     """
+    if use_layout is None:
+        use_layout = detector.metadata.get("layouts") == "annotation"
     out = []
     it = range(len(dataset))
     if progress:
@@ -32,7 +38,7 @@ def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool = T
 
 
 def evaluate_detector(detector: Detector, dataset: Dataset, *, iou: float = 0.5,
-                      classes: Sequence[str] | None = None, use_layout: bool = True,
+                      classes: Sequence[str] | None = None, use_layout: bool | None = None,
                       progress: bool = False):
     """Per-class :class:`~workbench.metrics.DetectionEval` of a detector on a data set.
 
