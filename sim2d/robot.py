@@ -25,17 +25,11 @@ import numpy as np
 import pymunk
 
 from sim2d.base import BURGER, Base, BurgerSpec, Odometry
+from sim2d.slam.se2 import compose, inverse, wrap_angle
 from sim2d.world import ROBOT_CATEGORY, STATIC_CATEGORY, World
 from workbench.errors import WorkbenchError
 
-__all__ = ["OdometryNoise", "SimBase", "wrap_angle"]
-
-
-def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
-    """Angle(s) wrapped to ``(-pi, pi]``, radians."""
-    w = np.mod(np.asarray(a, dtype=float) + np.pi, 2 * np.pi) - np.pi
-    w = np.where(w == -np.pi, np.pi, w)
-    return float(w) if np.ndim(w) == 0 else w
+__all__ = ["OdometryNoise", "SimBase", "compose", "inverse", "wrap_angle"]
 
 
 @dataclass(frozen=True)
@@ -220,22 +214,3 @@ class SimBase(Base):
     def odometry_to_world(self, pose: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         """Map poses ``(..., 3)`` from the odometry (start) frame to the world frame."""
         return compose(np.asarray(self.spawn), np.asarray(pose, dtype=float))
-
-
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """SE(2) composition ``a (+) b`` of poses ``(..., 3)`` ``(x, y, theta)``."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
-    x = a[..., 0] + c * b[..., 0] - s * b[..., 1]
-    y = a[..., 1] + s * b[..., 0] + c * b[..., 1]
-    return np.stack([x, y, wrap_angle(a[..., 2] + b[..., 2])], axis=-1)
-
-
-def inverse(a: np.ndarray) -> np.ndarray:
-    """SE(2) inverse of poses ``(..., 3)``."""
-    a = np.asarray(a, dtype=float)
-    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
-    x = -c * a[..., 0] - s * a[..., 1]
-    y = s * a[..., 0] - c * a[..., 1]
-    return np.stack([x, y, wrap_angle(-a[..., 2])], axis=-1)

@@ -18,14 +18,18 @@ __all__ = ["wrap_angle", "compose", "inverse", "relative", "transform_points", "
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles to ``[-pi, pi)``, radians.
+    """Wrap angles to ``(-pi, pi]``, radians (the convention of :class:`sim2d.Odometry`).
 
     Examples
     --------
-    >>> float(wrap_angle(3 * np.pi / 2).round(6))
+    >>> float(np.round(wrap_angle(3 * np.pi / 2), 6))
     -1.570796
+    >>> float(wrap_angle(-np.pi)) == np.pi
+    True
     """
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+    w = np.mod(np.asarray(a, dtype=float) + np.pi, 2 * np.pi) - np.pi
+    w = np.where(w == -np.pi, np.pi, w)
+    return float(w) if np.ndim(w) == 0 else w
 
 
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -8,8 +8,17 @@ from workbench.acf import AcfOptions, train_detector
 from workbench.acf.detect import Detector, ShapeModel
 from workbench.acf.shapes import ShapeSpec
 from workbench.acf.toy import toy_dataset
-from workbench.acf.train import _calibrate, _empty_trees, _Gt, _Images, _sample_negatives
-from workbench.acf.train import ConcatDatasetIndex, box_iou, crop_window, window_crops
+from workbench.acf.train import (
+    ConcatDatasetIndex,
+    _calibrate,
+    _empty_trees,
+    _Gt,
+    _Images,
+    _sample_negatives,
+    box_iou,
+    crop_window,
+    window_crops,
+)
 from workbench.annotation import Annotation, LayoutAnnotation
 from workbench.datasets.base import ListDataset
 from workbench.errors import WorkbenchError

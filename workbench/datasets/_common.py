@@ -155,3 +155,14 @@ def touches_border(x: float, y: float, w: float, h: float, *, width: int, height
     """
     return bool(x <= tol_px or y <= tol_px or x + w >= width - tol_px
                 or y + h >= height - tol_px)
+
+
+def split_names(root: Path, split: str) -> list[str]:
+    """Sample names of one split listed in ``root/split.json`` (``{split: [names]}``)."""
+    from workbench.fileio import read_json
+
+    doc = read_json(root / "split.json")
+    if split not in doc:
+        raise WorkbenchError(f"split {split!r} not found; it has {sorted(doc)}",
+                             path=root / "split.json")
+    return [str(n) for n in doc[split]]

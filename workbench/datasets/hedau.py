@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.annotation import FACE_CODES, Annotation, LayoutAnnotation
+from workbench.datasets._common import split_names
 from workbench.datasets._mat import load_mat
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
@@ -224,13 +225,7 @@ def load_hedau(root: str | PathLike[str], *, split: str | None = None) -> HedauD
     if not r.is_dir():
         raise WorkbenchError("Hedau folder not found", path=r)
     if split is not None:
-        from workbench.fileio import read_json
-
-        doc = read_json(r / "split.json")
-        if split not in doc:
-            raise WorkbenchError(f"split {split!r} not found; it has {sorted(doc)}",
-                                 path=r / "split.json")
-        names = [str(n) for n in doc[split]]
+        names = split_names(r, split)
     else:
         names = sorted(p.name[: -len("_labels.mat")] for p in r.glob("*_labels.mat"))
     if not names:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.annotation import Annotation, LayoutAnnotation
-from workbench.datasets._common import FileDataset, image_size
+from workbench.datasets._common import FileDataset, image_size, split_names
 from workbench.datasets._mat import load_mat
 from workbench.errors import WorkbenchError
 
@@ -105,13 +105,7 @@ def load_yorkurban(root: str | PathLike[str], *, split: str | None = None) -> Fi
         raise WorkbenchError("York Urban folder not found", path=r)
     focal, pp = read_camera_parameters(r / "cameraParameters.mat")
     if split is not None:
-        from workbench.fileio import read_json
-
-        doc = read_json(r / "split.json")
-        if split not in doc:
-            raise WorkbenchError(f"split {split!r} not found; it has {sorted(doc)}",
-                                 path=r / "split.json")
-        names = [str(n) for n in doc[split]]
+        names = split_names(r, split)
     else:
         names = sorted(p.name for p in r.iterdir()
                        if p.is_dir() and (p / f"{p.name}.jpg").is_file())
