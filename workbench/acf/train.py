@@ -4,7 +4,9 @@ For each class the training boxes are clustered into aspect models
 (:mod:`workbench.acf.shapes`). Positives are the boxes cropped with context to
 ``model_ds_pad`` (and mirrored); negatives are random windows of the shared
 pyramid at stage 0 and, from then on, the highest-scoring false windows of the
-current detector (hard negatives), accumulated up to ``n_acc_neg``. Each stage
+current detector (hard negatives), accumulated up to ``n_acc_neg``. Both are
+cropped from the image and turned into channels the same way (``sampleWins`` of
+``acfTrain``), so that boosting cannot separate them by how they were sampled. Each stage
 trains real AdaBoost afresh with ``n_weak[stage]`` depth-2 trees; the leaves of
 the last stage are shifted by ``casc_cal`` and a logistic calibration of the
 scores is fitted so that all aspect models of a class speak the same

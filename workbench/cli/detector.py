@@ -93,9 +93,15 @@ def run_train(args: argparse.Namespace) -> int:
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
                          progress=not args.no_progress, rng=args.seed, negatives=neg,
                          n_jobs=args.jobs)
+    extra = "".join(f" --negatives {s}" for s in args.negatives)
+    if args.object_training_size is not None:
+        extra += f" --object-training-size {args.object_training_size}"
+    if args.n_shapes is not None:
+        extra += f" --n-shapes {args.n_shapes}"
     det.metadata["command"] = "workbench train-detector " + " ".join(
         f"--data {s}" for s in args.data) + f" --classes {args.classes} --prior {args.prior}" + \
-        f" --n-weak {','.join(str(v) for v in n_weak)} --seed {args.seed}"
+        f" --n-weak {','.join(str(v) for v in n_weak)} --n-neg {args.n_neg}{extra}" + \
+        f" --seed {args.seed} --out {args.out}"
     path = det.save(args.out)
     shapes = ", ".join(f"{m.spec.label} {m.spec.model_ds[1]}x{m.spec.model_ds[0]} "
                        f"{m.trees.n_weak} trees" for m in det.models)
