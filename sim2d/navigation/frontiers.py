@@ -56,9 +56,16 @@ def frontier_clusters(grid: OccupancyGrid, *, min_size_cells: int = 5) -> list[F
     near_unknown = ndimage.binary_dilation(unknown, structure=eight)
     frontier = free & near_unknown
     labels, n = ndimage.label(frontier, structure=eight)
+    # Group all frontier cells by label in one stable sort (row-major within a
+    # label, as np.argwhere(labels == k) gives) instead of one full scan per label.
+    rc = np.argwhere(labels)
+    lab = labels[rc[:, 0], rc[:, 1]]
+    order = np.argsort(lab, kind="stable")
+    rc, lab = rc[order], lab[order]
+    bounds = np.searchsorted(lab, np.arange(1, n + 2))
     out = []
-    for k in range(1, n + 1):
-        cells = np.argwhere(labels == k)
+    for k in range(n):
+        cells = rc[bounds[k] : bounds[k + 1]]
         if len(cells) < min_size_cells:
             continue
         xy = grid.cell_to_world(cells)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["score_shifts", "bilinear_with_gradient"]
+__all__ = ["score_shifts", "bilinear_with_gradient", "field_from_transform"]
 
 
 @njit(cache=True)
@@ -155,3 +155,43 @@ def icp_refine(
     out[0], out[1] = x0, y0
     out[2] = (t0 + np.pi) % (2 * np.pi) - np.pi
     return out
+
+
+@njit(cache=True)
+def field_from_transform(
+    dist_cells: np.ndarray,
+    ir: np.ndarray,
+    ic: np.ndarray,
+    hit_n: np.ndarray,
+    hit_sum: np.ndarray,
+    resolution_m: float,
+    ox: float,
+    oy: float,
+    sigma_m: float,
+    max_distance_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance (m, capped), likelihood and nearest-hit fields from a feature transform.
+
+    ``dist_cells``, ``ir``, ``ic`` are ``ndimage.distance_transform_edt``'s distance (in
+    cells) and nearest-occupied indices; the nearest hit is the mean of the hits
+    averaged in that cell, or its centre when none was.
+    """
+    rows, cols = dist_cells.shape
+    d = np.empty((rows, cols))
+    lik = np.empty((rows, cols), dtype=np.float32)
+    nearest = np.empty((rows, cols, 2))
+    for r in range(rows):
+        for c in range(cols):
+            dm = min(dist_cells[r, c] * resolution_m, max_distance_m)
+            d[r, c] = dm
+            z = dm / sigma_m
+            lik[r, c] = np.exp(-0.5 * z * z)
+            rr, cc = ir[r, c], ic[r, c]
+            n = hit_n[rr, cc]
+            if n > 0:
+                nearest[r, c, 0] = hit_sum[rr, cc, 0] / n
+                nearest[r, c, 1] = hit_sum[rr, cc, 1] / n
+            else:
+                nearest[r, c, 0] = ox + (cc + 0.5) * resolution_m
+                nearest[r, c, 1] = oy + (rr + 0.5) * resolution_m
+    return d, lik, nearest

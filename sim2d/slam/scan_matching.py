@@ -26,15 +26,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
-from sim2d.slam._match_kernels import bilinear_with_gradient, icp_refine, score_shifts
-from sim2d.slam.grid import OccupancyGrid
+from sim2d.slam._match_kernels import (
+    bilinear_with_gradient,
+    field_from_transform,
+    icp_refine,
+    score_shifts,
+)
+from sim2d.slam.grid import OccupancyGrid, logit
 from sim2d.slam.se2 import wrap_angle
 from workbench.errors import WorkbenchError
 
 __all__ = ["LikelihoodField", "MatchOptions", "MatchResult", "match_scan"]
+
+
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
 @dataclass
@@ -87,33 +96,33 @@ class LikelihoodField:
         With ``center_xy`` and ``half_width_m`` only that square window of the grid
         is used (cheaper on a large map; points outside score 0).
         """
-        occ = grid.occupied(occupied_threshold)
         origin = grid.origin_xy.copy()
-        hit_n, hit_sum = grid._hit_n, grid._hit_sum
-        known = grid.log_odds != 0
+        log_odds, hit_n, hit_sum = grid.log_odds, grid._hit_n, grid._hit_sum
         if center_xy is not None and half_width_m is not None:
+            # Window first, threshold after: only the window's cells are touched.
             lo = grid.world_to_cell(np.asarray(center_xy, dtype=float) - half_width_m)
             hi = grid.world_to_cell(np.asarray(center_xy, dtype=float) + half_width_m) + 1
             r0, c0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
-            r1, c1 = min(int(hi[0]), occ.shape[0]), min(int(hi[1]), occ.shape[1])
+            r1, c1 = min(int(hi[0]), log_odds.shape[0]), min(int(hi[1]), log_odds.shape[1])
             if r1 > r0 and c1 > c0:
-                occ = occ[r0:r1, c0:c1]
-                known = known[r0:r1, c0:c1]
+                log_odds = log_odds[r0:r1, c0:c1]
                 hit_n, hit_sum = hit_n[r0:r1, c0:c1], hit_sum[r0:r1, c0:c1]
                 origin = origin + grid.resolution_m * np.array([c0, r0])
+        occ = log_odds > logit(occupied_threshold)
+        known = log_odds != 0
         if occ.any():
-            d, (ir, ic) = ndimage.distance_transform_edt(~occ, return_indices=True)
-            d = d * grid.resolution_m
-            n = hit_n[ir, ic][..., None]
-            centres = np.stack([origin[0] + (ic + 0.5) * grid.resolution_m,
-                                origin[1] + (ir + 0.5) * grid.resolution_m], axis=-1)
-            nearest = np.where(n > 0, hit_sum[ir, ic] / np.maximum(n, 1.0), centres)
+            dc, (ir, ic) = ndimage.distance_transform_edt(~occ, return_indices=True)
+            # One compiled pass: metres, cap, Gaussian, nearest-hit gather.
+            d, lik, nearest = field_from_transform(
+                dc, ir, ic, hit_n, hit_sum, float(grid.resolution_m), float(origin[0]),
+                float(origin[1]), float(sigma_m), float(max_distance_m))
         else:
             d = np.full(occ.shape, max_distance_m)
             nearest = np.full(occ.shape + (2,), np.inf)
-        d = np.minimum(d, max_distance_m)
-        lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
-        known = ndimage.binary_dilation(known, iterations=2)
+            lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
+        # Binary dilation by the 4-connected cross, twice (as ndimage.binary_dilation
+        # with its default structure; OpenCV's is ~10x faster).
+        known = cv2.dilate(known.view(np.uint8), _CROSS, iterations=2).view(bool)
         return cls(d, lik, nearest, known, grid.resolution_m, origin, sigma_m, max_distance_m)
 
     def to_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

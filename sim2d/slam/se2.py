@@ -27,6 +27,9 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     >>> float(wrap_angle(-np.pi)) == np.pi
     True
     """
+    if type(a) is float:  # scalar fast path; Python's % is np.mod's floor modulo
+        w = (a + np.pi) % (2 * np.pi) - np.pi
+        return np.pi if w == -np.pi else w
     w = np.mod(np.asarray(a, dtype=float) + np.pi, 2 * np.pi) - np.pi
     w = np.where(w == -np.pi, np.pi, w)
     return float(w) if np.ndim(w) == 0 else w

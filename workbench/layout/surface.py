@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from skimage.segmentation import felzenszwalb
+from skimage.filters import gaussian
+from skimage.util import img_as_float64
 
 from workbench.annotation import FACES
 
@@ -96,6 +97,57 @@ def _rasterise_lines(shape, segments_small, membership):
     return np.moveaxis(maps, 0, -1)
 
 
+def felzenszwalb_scales(smooth: np.ndarray, scales, min_size: int) -> list:
+    """``skimage.segmentation.felzenszwalb(smooth, scale=s, sigma=0, min_size)`` per scale.
+
+    The edge costs, edges and their order do not depend on ``scale``; they are
+    computed once (the same NumPy expressions and ``argsort`` as scikit-image
+    0.26) and only the greedy merge (a numba port of its Cython loop) runs per
+    scale, so the label maps are identical (tested against scikit-image).
+
+    Parameters
+    ----------
+    smooth : (h, w, C) float64 ndarray
+        The already smoothed image.
+    scales : sequence of float
+    min_size : int
+
+    Returns
+    -------
+    list of (h, w) intp ndarray
+    """
+    from workbench.layout._kernels import felzenszwalb_forest_kernel
+
+    image = np.atleast_3d(np.asarray(smooth, np.float64))
+    height, width = image.shape[:2]
+    d_down = image[1:, :, :] - image[:height - 1, :, :]
+    d_right = image[:, 1:, :] - image[:, :width - 1, :]
+    d_dright = image[1:, 1:, :] - image[:height - 1, :width - 1, :]
+    d_uright = image[1:, :width - 1, :] - image[:height - 1, 1:, :]
+    costs = np.hstack([np.sqrt(np.sum(d * d, axis=-1)).ravel()
+                       for d in (d_right, d_down, d_dright, d_uright)]).astype(float)
+    idx = np.arange(width * height, dtype=np.intp).reshape(height, width)
+    edges = np.vstack([
+        np.c_[idx[:, 1:].ravel(), idx[:, :width - 1].ravel()],
+        np.c_[idx[1:, :].ravel(), idx[:height - 1, :].ravel()],
+        np.c_[idx[1:, 1:].ravel(), idx[:height - 1, :width - 1].ravel()],
+        np.c_[idx[:height - 1, 1:].ravel(), idx[1:, :width - 1].ravel()],
+    ])
+    queue = np.argsort(costs)
+    edges = np.ascontiguousarray(edges[queue])
+    costs = np.ascontiguousarray(costs[queue])
+    out = []
+    for s in scales:
+        flat = felzenszwalb_forest_kernel(edges, costs, float(s) / 255.0, width * height,
+                                          int(min_size))
+        old = np.zeros_like(flat)
+        while (old != flat).any():
+            old = flat
+            flat = flat[flat]
+        out.append(np.unique(flat, return_inverse=True)[1].reshape(height, width))
+    return out
+
+
 def prepare_surface_context(image: np.ndarray, segments: np.ndarray, membership: np.ndarray,
                             vp_image: np.ndarray, *, options: SurfaceOptions | None = None
                             ) -> SurfaceContext:
@@ -122,8 +174,11 @@ def prepare_surface_context(image: np.ndarray, segments: np.ndarray, membership:
     w, h = max(8, round(w0 * scale)), max(8, round(h0 * scale))
     small = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
     min_size = max(4, int(opts.min_size_frac * h * w))
-    segs = [felzenszwalb(small, scale=s, sigma=opts.sigma, min_size=min_size)
-            for s in opts.scales]
+    # felzenszwalb smooths its float64 input with the same Gaussian at every scale:
+    # smooth once and pass sigma=0 (a no-op filter) -- the same segmentations
+    smooth = gaussian(img_as_float64(small), sigma=[opts.sigma, opts.sigma, 0],
+                      mode="reflect", channel_axis=-1)
+    segs = felzenszwalb_scales(smooth, opts.scales, min_size)
     seg_small = np.asarray(segments, float).reshape(-1, 4) * scale
     lines = _rasterise_lines((h, w), seg_small, np.asarray(membership))
     vp_small = np.asarray(vp_image, float).copy()
@@ -159,6 +214,34 @@ def prepare_surface_context(image: np.ndarray, segments: np.ndarray, membership:
     return SurfaceContext(small, scale, segs, lines, pix, vp_small)
 
 
+def _group_percentiles(lab: np.ndarray, values: np.ndarray, n: np.ndarray, qs) -> list:
+    """``np.percentile(values[lab == i], q)`` for every region ``i`` at once, bit for bit.
+
+    Replicates NumPy's default ``method="linear"`` (virtual index ``(n - 1) q``,
+    its two-sided ``_lerp``) on values sorted within each region; empty regions
+    give 0.
+    """
+    srt = values[np.lexsort((values, lab))]
+    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+    ok = n > 0
+    last = starts + np.maximum(n - 1, 0)
+    out = []
+    for q in qs:
+        virtual = (n - 1).astype(np.float64) * (np.float64(q) / 100)
+        prev = np.floor(virtual)
+        above = virtual >= n - 1
+        prev_i = np.where(above, -1, prev).astype(np.intp)
+        gamma = virtual - prev_i
+        a = srt[np.where(above, last, starts + np.maximum(prev_i, 0)) * ok]
+        b = srt[np.where(above, last, starts + np.maximum(prev_i, 0) + 1) * ok]
+        diff = b - a
+        res = a + diff * gamma
+        hi = gamma >= 0.5
+        res[hi] = b[hi] - diff[hi] * (1 - gamma[hi])
+        out.append(np.where(ok, res, 0.0))
+    return out
+
+
 def region_features(ctx: SurfaceContext, seg: np.ndarray) -> np.ndarray:
     """Features of every region of one segmentation.
 
@@ -175,21 +258,20 @@ def region_features(ctx: SurfaceContext, seg: np.ndarray) -> np.ndarray:
     """
     lab = seg.ravel()
     r = int(lab.max()) + 1
-    pix = ctx.pixel_features.reshape(-1, ctx.pixel_features.shape[-1]).astype(np.float64)
+    from workbench.layout._kernels import region_sums_kernel
+
+    pix32 = np.ascontiguousarray(ctx.pixel_features.reshape(-1, ctx.pixel_features.shape[-1]))
     cnt = np.bincount(lab, minlength=r).astype(np.float64)
-    sums = np.stack([np.bincount(lab, pix[:, j], minlength=r) for j in range(pix.shape[1])], 1)
+    # the per-column np.bincount(lab, pix[:, j]) sums, in one pass (same order, same bits)
+    sums = region_sums_kernel(np.ascontiguousarray(lab, np.int64), pix32, r)
     mean = sums / cnt[:, None]
     # columns of pix: 0-2 rgb, 3-4 hue vector, 5-6 s v, 7 v^2, 8 mag, 9-12 bins, 13 x, 14 y,
     # 15-18 lines, 19 below-horizon, 20-21 rel vp3, 22 above-horizon
     v_std = np.sqrt(np.clip(mean[:, 7] - mean[:, 6] ** 2, 0, None))
-    order = np.argsort(lab, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(cnt).astype(int)])
-    xs, ys = pix[order, 13], pix[order, 14]
-    pct = np.zeros((r, 4))
-    for i in range(r):
-        a, b = starts[i], starts[i + 1]
-        if b > a:
-            pct[i] = (*np.percentile(xs[a:b], [10, 90]), *np.percentile(ys[a:b], [10, 90]))
+    n = cnt.astype(np.int64)
+    xs, ys = pix32[:, 13].astype(np.float64), pix32[:, 14].astype(np.float64)
+    pct = np.column_stack([*_group_percentiles(lab, xs, n, (10, 90)),
+                           *_group_percentiles(lab, ys, n, (10, 90))])
     area = cnt / lab.size
     lines = mean[:, 15:19]
     return np.column_stack([

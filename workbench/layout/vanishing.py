@@ -222,6 +222,22 @@ def _refine(d, segments, lengths, focal, pp, thr, steps):
     return d, float(_support(sines, lengths, thr))
 
 
+def _hypothesis_support(segments: np.ndarray, hv: np.ndarray, lengths: np.ndarray,
+                        thr: float) -> np.ndarray:
+    """``_support(segment_vp_sines(segments, hv), lengths, thr)`` for (H, 3, 3) ``hv``.
+
+    Fused in a numba kernel (no (H, 3, N) temporaries); the same values bit for bit.
+    """
+    from workbench.layout._kernels import support_terms_kernel
+
+    s = np.asarray(segments, dtype=np.float64)
+    mid = np.ascontiguousarray(0.5 * (s[:, 0:2] + s[:, 2:4]))
+    sd = np.ascontiguousarray(_normalise(s[:, 2:4] - s[:, 0:2]))
+    terms = support_terms_kernel(mid, sd, np.ascontiguousarray(hv, dtype=np.float64),
+                                 np.ascontiguousarray(lengths, dtype=np.float64), float(thr))
+    return terms.sum(axis=-1)
+
+
 def _order(d: np.ndarray) -> np.ndarray:
     d = d.copy()
     vert = int(np.argmax(np.abs(d[:, 1])))
@@ -361,8 +377,7 @@ def estimate_vanishing_points(
     if len(hv) == 0:
         empty.reason = "line segments are degenerate (all collinear); no Manhattan triplet"
         return empty
-    scores = np.concatenate([_support(segment_vp_sines(segs, hv[i:i + 256]), lengths, thr)
-                             for i in range(0, len(hv), 256)])
+    scores = _hypothesis_support(segs, hv, lengths, thr)
     best = (-np.inf, None, None)
     for i in np.argsort(-scores)[: opts.n_refine]:  # refine the best few, keep the best
         fb = float(hf[i])
