@@ -12,6 +12,7 @@ ceiling magenta, object grey.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
@@ -57,7 +58,7 @@ _OUTLIER = (160, 160, 160)
 def _colour(label: str) -> tuple[int, int, int]:
     if label in CLASS_COLOURS:
         return CLASS_COLOURS[label]
-    h = sum((i + 1) * ord(c) for i, c in enumerate(label))
+    h = zlib.crc32(label.encode("utf-8"))  # stable across runs, spread over hues
     hsv = np.uint8([[[h % 180, 200, 230]]])
     r, g, b = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0]
     return int(r), int(g), int(b)
@@ -376,14 +377,8 @@ def plot_precision_recall(evals, *, ap: str = "matlab",
     ax.set_xlabel("Recall")
     ax.set_ylabel("Precision")
     ax.grid(True, alpha=0.4)
-    if len(items) == 1:
-        ax.set_title(f"Average Precision = {getattr(items[0], f'ap_{ap}'):.2f}")
-    else:
-        ax.set_title("Precision-recall")
-        ax.legend(loc="lower left", fontsize=8)
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return _finish_curve_plot(fig, ax, items, "Average Precision = {:.2f}", f"ap_{ap}",
+                              "Precision-recall", path)
 
 
 def plot_miss_rate(evals, *, lamr: str = "matlab", path: str | PathLike[str] | None = None):
@@ -419,10 +414,17 @@ def plot_miss_rate(evals, *, lamr: str = "matlab", path: str | PathLike[str] | N
     ax.set_xlabel("False positives per image")
     ax.set_ylabel("Miss rate")
     ax.grid(True, which="both", alpha=0.3)
+    return _finish_curve_plot(fig, ax, items, "Log Average Miss Rate = {:.2f}", attr,
+                              "Miss rate / FPPI", path)
+
+
+def _finish_curve_plot(fig, ax, items: list, single_title: str, attr: str, multi_title: str,
+                       path: str | PathLike[str] | None):
+    """Thesis-style title for one class (its value), legend for several; save if asked."""
     if len(items) == 1:
-        ax.set_title(f"Log Average Miss Rate = {getattr(items[0], attr):.2f}")
+        ax.set_title(single_title.format(getattr(items[0], attr)))
     else:
-        ax.set_title("Miss rate / FPPI")
+        ax.set_title(multi_title)
         ax.legend(loc="lower left", fontsize=8)
     if path is not None:
         save_figure(fig, path)

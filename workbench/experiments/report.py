@@ -96,31 +96,38 @@ def png_of(fig: Any) -> bytes:
 
 
 def curves_figure(title: str, curves: Sequence[tuple[str, dict[str, Any]]]) -> bytes:
-    """Precision-recall and miss-rate/FPPI side by side, titled like the thesis."""
+    """Precision-recall and miss-rate/FPPI plots side by side, drawn by :mod:`workbench.viz`
+    (titled like the thesis's figures when there is one curve)."""
     import matplotlib
 
     matplotlib.use("Agg")
+    from types import SimpleNamespace
+
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    for name, ev in curves:
-        if ev.get("recall"):
-            ax1.plot(ev["recall"], ev["precision"],
-                     label=f"{name}: AP = {_fmt(ev.get('ap_voc'))}")
-        fppi = np.asarray(ev.get("fppi") or [], float)
-        mr = np.asarray(ev.get("miss_rate") or [], float)
-        ok = fppi > 0
-        if ok.any():
-            ax2.loglog(fppi[ok], np.maximum(mr[ok], 1e-3),
-                       label=f"{name}: LAMR = {_fmt(ev.get('lamr'))}")
-    single = curves[0][1] if len(curves) == 1 else None
-    ax1.set(xlabel="Recall", ylabel="Precision", xlim=(0, 1), ylim=(0, 1.05),
-            title=f"Average Precision = {_fmt(single.get('ap_voc'))}" if single else title)
-    ax2.set(xlabel="False Positives Per Image", ylabel="Miss Rate",
-            title=f"Log Average Miss Rate = {_fmt(single.get('lamr'))}" if single else title)
-    for ax in (ax1, ax2):
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+    from workbench.viz import plot_miss_rate, plot_precision_recall
+
+    def as_eval(name: str, ev: dict[str, Any]) -> SimpleNamespace:
+        nan = float("nan")
+        return SimpleNamespace(
+            label=name, recall=np.asarray(ev.get("recall") or [], float),
+            precision=np.asarray(ev.get("precision") or [], float),
+            fppi=np.asarray(ev.get("fppi") or [], float),
+            miss_rate=np.asarray(ev.get("miss_rate") or [], float),
+            ap_voc=nan if ev.get("ap_voc") is None else ev["ap_voc"],
+            lamr=nan if ev.get("lamr") is None else ev["lamr"])
+
+    evals = [as_eval(n, ev) for n, ev in curves]
+    panels = [plot_precision_recall(evals, ap="voc"), plot_miss_rate(evals, lamr="bbgt")]
+    images = []
+    for panel in panels:
+        buf = io.BytesIO()
+        panel.savefig(buf, format="png", dpi=90)
+        images.append(plt.imread(io.BytesIO(buf.getvalue())))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    for ax, im in zip(axes, images):
+        ax.imshow(im)
+        ax.axis("off")
     fig.suptitle(title)
     return png_of(fig)
 
