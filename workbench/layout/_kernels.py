@@ -24,42 +24,6 @@ def _wrap(x, two_pi):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, nogil=True)
-def label_grid_kernel(lines, ang_c, e, xy, ang_p, codes, middle):  # pragma: no cover - jitted
-    """Face codes (C, P) of points ``xy`` under candidates (see ``label_grid``)."""
-    c_n = lines.shape[0]
-    p_n = xy.shape[0]
-    out = np.empty((c_n, p_n), np.uint8)
-    two_pi = 2.0 * np.pi
-    edge_of_sector = (1, 3, 0, 2)
-    for c in range(c_n):
-        base = ang_c[c, 1]
-        a_c = (ang_c[c, 2] - base) % two_pi
-        a_d = (ang_c[c, 3] - base) % two_pi
-        a_a = (ang_c[c, 0] - base) % two_pi
-        side_e = np.empty(4)
-        for k in range(4):
-            ln = lines[c, edge_of_sector[k]]
-            side_e[k] = ln[0] * e[0] + ln[1] * e[1] + ln[2]
-        for p in range(p_n):
-            a = _wrap(ang_p[p] - base, two_pi)
-            if a < a_c:
-                s = 0
-            elif a < a_d:
-                s = 1
-            elif a < a_a:
-                s = 2
-            else:
-                s = 3
-            ln = lines[c, edge_of_sector[s]]
-            sp = ln[0] * xy[p, 0] + ln[1] * xy[p, 1] + ln[2]
-            if sp * side_e[s] >= 0:
-                out[c, p] = middle
-            else:
-                out[c, p] = codes[s]
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
 def _label_one(lines_c, ang_c_c, e, xy, ang_p, codes, middle, lab):  # pragma: no cover
     two_pi = 2.0 * np.pi
     edge_of_sector = (1, 3, 0, 2)
@@ -84,6 +48,15 @@ def _label_one(lines_c, ang_c_c, e, xy, ang_p, codes, middle, lab):  # pragma: n
         ln = lines_c[edge_of_sector[s]]
         sp = ln[0] * xy[p, 0] + ln[1] * xy[p, 1] + ln[2]
         lab[p] = middle if sp * side_e[s] >= 0 else codes[s]
+
+
+@numba.njit(cache=True, nogil=True)
+def label_grid_kernel(lines, ang_c, e, xy, ang_p, codes, middle):  # pragma: no cover - jitted
+    """Face codes (C, P) of points ``xy`` under candidates (see ``label_grid``)."""
+    out = np.empty((lines.shape[0], xy.shape[0]), np.uint8)
+    for c in range(lines.shape[0]):
+        _label_one(lines[c], ang_c[c], e, xy, ang_p, codes, middle, out[c])
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
