@@ -21,8 +21,8 @@ polygons, one-hot), an (H, W, 6) array of confidences or an (H, W) label map.
 
 from __future__ import annotations
 
-import hashlib
 from collections import OrderedDict
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -36,6 +36,8 @@ __all__ = [
     "prior_channels",
     "overlay_image",
     "gate_mask",
+    "Gate",
+    "GATES",
     "recover_confidences",
 ]
 
@@ -129,21 +131,44 @@ def overlay_image(image: np.ndarray, conf: np.ndarray, *, alpha: float = 0.5) ->
     return np.clip(blend + 0.5, 0, 255).astype(np.uint8)
 
 
-#: Gating rule per class: (min wall conf at the centre, max ceiling conf at the centre,
-#: min floor conf in the band under the box bottom or None).
-GATES: dict[str, tuple[float, float, float | None]] = {
-    "door": (0.3, 0.5, 0.2),
-    "text": (0.3, 0.5, None),
+@dataclass(frozen=True)
+class Gate:
+    """Where a class can be, in face confidences (``prior`` mode's gating).
+
+    Attributes
+    ----------
+    min_wall : float, minimum wall confidence (left + middle + right) at the box centre
+    max_ceiling : float, maximum ceiling confidence at the box centre
+    min_floor_bottom : float or None, minimum floor confidence somewhere in the band of
+        +-15 % of the box height around its bottom edge (None = no floor rule)
+    max_ceiling_mean : float, maximum mean ceiling confidence over the box
+    max_floor_mean : float, maximum mean floor confidence over the upper 2/3 of the box
+    """
+
+    min_wall: float = 0.3
+    max_ceiling: float = 0.5
+    min_floor_bottom: float | None = None
+    max_ceiling_mean: float = 0.3
+    max_floor_mean: float = 0.3
+
+
+#: Gating rule per class; classes without a rule (signs hang anywhere) are not gated.
+GATES: dict[str, Gate] = {
+    "door": Gate(min_floor_bottom=0.2),
+    "text": Gate(),
 }
 
 
 def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarray:
     """Which boxes of class ``label`` lie where the class can be (``prior`` mode).
 
-    Doors: the centre on a wall (wall confidence >= 0.3, ceiling < 0.5) and floor
+    Doors: the centre on a wall (wall confidence >= 0.3, ceiling < 0.5), mostly
+    off the ceiling (mean ceiling confidence over the box < 0.3) and off the floor
+    (mean floor confidence over the upper 2/3 of the box < 0.3), and floor
     confidence >= 0.2 somewhere in the band of +-15 % of the height around the
-    bottom edge (doors stand on the floor line). Text plates: the centre on a
-    wall, not on the ceiling. Other classes (signs hang anywhere) are not gated.
+    bottom edge (doors stand on the floor line; a box cut by the image bottom
+    passes). Text plates: the same without the floor-line rule. Other classes
+    (signs hang anywhere, exit signs from ceilings) are not gated (:data:`GATES`).
 
     Parameters
     ----------
@@ -153,30 +178,56 @@ def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarra
     Returns
     -------
     (n,) bool ndarray
+
+    Examples
+    --------
+    >>> lm = np.full((60, 80), 3, np.uint8); lm[:10] = 5; lm[45:] = 1
+    >>> conf = layout_confidences(lm, lm.shape)
+    >>> gate_mask(np.array([[10, 15, 10, 32], [10, 2, 10, 20], [10, 40, 8, 18.]]), conf,
+    ...           "door").tolist()
+    [True, False, False]
     """
     n = len(boxes_xywh)
     rule = GATES.get(label)
     if rule is None or n == 0:
         return np.ones(n, bool)
-    min_wall, max_ceil, min_floor = rule
     h, w = conf.shape[:2]
-    b = np.asarray(boxes_xywh, float)
+    b = np.asarray(boxes_xywh, float).reshape(-1, 4)
     cx = np.clip((b[:, 0] + b[:, 2] / 2).astype(int), 0, w - 1)
     cy = np.clip((b[:, 1] + b[:, 3] / 2).astype(int), 0, h - 1)
     wall = conf[cy, cx, 1:4].sum(axis=1)
     ceil = conf[cy, cx, 4]
-    keep = (wall >= min_wall) & (ceil < max_ceil)
-    if min_floor is not None:
+    keep = (wall >= rule.min_wall) & (ceil < rule.max_ceiling)
+    x0, x1 = _span(b[:, 0], b[:, 0] + b[:, 2], w)
+    y0, y1 = _span(b[:, 1], b[:, 1] + b[:, 3], h)
+    keep &= _box_mean(conf[..., 4], x0, y0, x1, y1) < rule.max_ceiling_mean
+    _, y_up = _span(b[:, 1], b[:, 1] + b[:, 3] * 2 / 3, h)
+    keep &= _box_mean(conf[..., 0], x0, y0, x1, y_up) < rule.max_floor_mean
+    if rule.min_floor_bottom is not None:
         floor = conf[..., 0]
         for i in np.nonzero(keep)[0]:
-            y0 = int(np.clip(b[i, 1] + 0.85 * b[i, 3], 0, h - 1))
-            y1 = int(np.clip(b[i, 1] + 1.15 * b[i, 3], 0, h - 1)) + 1
-            x0 = int(np.clip(b[i, 0], 0, w - 1))
-            x1 = int(np.clip(b[i, 0] + b[i, 2], 0, w - 1)) + 1
+            fy0 = int(np.clip(b[i, 1] + 0.85 * b[i, 3], 0, h - 1))
+            fy1 = int(np.clip(b[i, 1] + 1.15 * b[i, 3], 0, h - 1)) + 1
             # a door cut by the image bottom keeps its chance
             at_border = b[i, 1] + b[i, 3] >= h - 2
-            keep[i] = at_border or floor[y0:y1, x0:x1].max() >= min_floor
+            keep[i] = at_border or floor[fy0:fy1, x0[i]:x1[i]].max() >= rule.min_floor_bottom
     return keep
+
+
+def _span(lo: np.ndarray, hi: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Integer pixel ranges [a, b) of the intervals clipped to the image, never empty."""
+    a = np.clip(np.floor(lo), 0, size - 1).astype(np.int64)
+    c = np.clip(np.ceil(hi), 1, size).astype(np.int64)
+    return a, np.maximum(c, a + 1)
+
+
+def _box_mean(channel: np.ndarray, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
+              y1: np.ndarray) -> np.ndarray:
+    """Mean of a (H, W) channel over boxes [x0, x1) x [y0, y1) by an integral image."""
+    ii = np.zeros((channel.shape[0] + 1, channel.shape[1] + 1))
+    ii[1:, 1:] = np.cumsum(np.cumsum(channel, axis=0, dtype=np.float64), axis=1)
+    total = ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]
+    return total / ((x1 - x0) * (y1 - y0))
 
 
 _CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
@@ -189,16 +240,25 @@ def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarra
     -------
     (H, W, 6) float32 ndarray in FACES order
     """
-    key = hashlib.sha1(np.ascontiguousarray(image).tobytes()).hexdigest()
+    from workbench.acf import layout_cache
+
+    key = layout_cache.key(image)
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
-    try:
-        from workbench.layout import recover
-    except ImportError as e:  # pragma: no cover - depends on the layout package
-        raise WorkbenchError("the overlay and prior modes need workbench.layout.recover; "
-                             "pass layout= to detect() or use prior='raw'") from e
-    conf = layout_confidences(recover(image), image.shape[:2])
+    stored = layout_cache.load(key)
+    if stored is not None and stored.shape[:2] == image.shape[:2]:
+        conf = stored.astype(np.float32)
+    else:
+        try:
+            from workbench.layout import recover
+        except ImportError as e:  # pragma: no cover - depends on the layout package
+            raise WorkbenchError("the overlay and prior modes need workbench.layout.recover; "
+                                 "pass layout= to detect() or use prior='raw'") from e
+        conf16 = layout_confidences(recover(image), image.shape[:2]).astype(np.float16)
+        layout_cache.save(key, conf16)
+        # float16 always, so results do not depend on whether the disk cache is on
+        conf = conf16.astype(np.float32)
     _CACHE[key] = conf
     while len(_CACHE) > cache_size:
         _CACHE.popitem(last=False)

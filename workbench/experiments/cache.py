@@ -1,9 +1,10 @@
 """Results cached by a hash of their configuration, so interrupted runs resume.
 
 A cache entry is one JSON file ``<kind>-<hash>.json`` holding the configuration
-that made it, the workbench version and cache format, and the result. An entry
-from another workbench version or format is rebuilt, never trusted; a corrupt
-entry is rebuilt too.
+that made it, the workbench version, a fingerprint of the code and shipped models
+(:func:`code_fingerprint`), the cache format, and the result. An entry from
+another version, other code or another format is rebuilt, never trusted; a
+corrupt entry is rebuilt too.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -19,7 +21,7 @@ from typing import Any
 from workbench import __version__
 from workbench.fileio import atomic_write_json
 
-__all__ = ["ResultCache", "config_hash"]
+__all__ = ["ResultCache", "code_fingerprint", "config_hash"]
 
 CACHE_FORMAT = 1
 
@@ -34,6 +36,21 @@ def config_hash(config: dict[str, Any]) -> str:
     """
     text = json.dumps(config, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@cache
+def code_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the ``workbench`` sources and shipped model files.
+
+    Results computed by other code are stale even when the version number did not
+    change (a development checkout), so the fingerprint is part of every entry.
+    """
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for p in sorted([*root.rglob("*.py"), *root.rglob("models/*.npz")]):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
 
 
 @dataclass
@@ -67,6 +84,7 @@ class ResultCache:
             not isinstance(entry, dict)
             or entry.get("cache_format") != CACHE_FORMAT
             or entry.get("workbench_version") != __version__
+            or entry.get("code") != code_fingerprint()
             or entry.get("config") != json.loads(json.dumps(config, default=str))
         ):
             return None
@@ -79,7 +97,7 @@ class ResultCache:
         atomic_write_json(
             p,
             {"cache_format": CACHE_FORMAT, "workbench_version": __version__,
-             "kind": kind, "config": config, "result": result},
+             "code": code_fingerprint(), "kind": kind, "config": config, "result": result},
             keep_previous=False, indent=None,
         )
 

@@ -67,6 +67,7 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     Returns a JSON dict with ``per_class`` metrics, the detection time per image,
     and the boxes of the first ``keep_samples`` images (for the report's pictures).
     """
+    from workbench.acf.evaluate import evaluation_boxes
     from workbench.metrics import evaluate_detections
 
     preds: list[list[Box]] = []
@@ -75,7 +76,7 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     for i in range(len(dataset)):
         sample = dataset[i]
         preds.append([b for b in detector.detect(sample.image) if b.label in classes])
-        gts.append([b for b in sample.annotation.boxes if b.label in classes])
+        gts.append(evaluation_boxes(sample.annotation.boxes, classes))  # bbGt ignore rule
     seconds = time.perf_counter() - t0
     evals = evaluate_detections(preds, gts, iou=iou, classes=list(classes))
     samples = [

@@ -7,8 +7,9 @@ between processes. Cached tasks are not run again.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from tqdm.auto import tqdm
@@ -21,14 +22,28 @@ __all__ = ["Task", "run_tasks"]
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: ``function(**config)`` whose result is cached under ``kind``."""
+    """One unit of work: ``function(**config)`` whose result is cached under ``kind``.
+
+    ``context`` holds settings of the process that runs the task but not of its
+    result, so they are not part of the cache key: ``layout_cache`` is the folder
+    of the shared layout-confidence cache (:mod:`workbench.acf.layout_cache`).
+    """
 
     kind: str
     function: Callable[..., Any]
     config: dict[str, Any]
+    context: dict[str, Any] = field(default_factory=dict)
 
     def run(self) -> Any:
-        return self.function(**self.config)
+        if "layout_cache" in self.context:
+            from workbench.acf import layout_cache
+
+            layout_cache.set_directory(self.context["layout_cache"])
+        t0 = time.perf_counter()
+        result = self.function(**self.config)
+        if isinstance(result, dict):
+            result.setdefault("task_seconds", time.perf_counter() - t0)
+        return result
 
 
 def _run_task(task: Task) -> Any:

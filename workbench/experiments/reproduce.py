@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -121,7 +121,62 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
     table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
                   "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
                   "confidences as channels and windows gated to walls.")
-    return [table, *figs]
+    return [table, scene_findings(rows), *figs]
+
+
+#: The issue's targets for the scene-analysis rows: (minimum AP, maximum LAMR).
+SCENE_TARGETS = {"doors-full": (0.99, 0.05), "doors-partial": (0.9, 0.3),
+                 "text-sign": (0.95, 0.15)}
+
+
+def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
+    """Plain statements of what the layout knowledge did, computed from the rows.
+
+    For each case: the AP change of ``overlay`` (the thesis's method) and ``prior``
+    (ours) over ``raw``, called a gain or a loss only when it exceeds
+    ``tolerance``, and whether the best mode meets the target of
+    :data:`SCENE_TARGETS`. Nothing here is written by hand, so the report cannot
+    claim a gain the run did not show.
+
+    Examples
+    --------
+    >>> rows = {"doors-full/raw": {"per_class": {"door": {"ap_voc": 0.8, "lamr": 0.4}}},
+    ...         "doors-full/overlay": {"per_class": {"door": {"ap_voc": 0.805, "lamr": 0.4}}}}
+    >>> text = scene_findings(rows)
+    >>> "overlay vs raw AP +0.005 (no change beyond ±0.01)" in text
+    True
+    >>> text.endswith("target AP ≥ 0.99, LAMR ≤ 0.05 not met.")
+    True
+    """
+    parts = []
+    for case in sorted({n.split("/")[0] for n in rows}):
+        ev = {p: _mean_ev(rows[f"{case}/{p}"]) for p in PRIORS if f"{case}/{p}" in rows}
+        if not ev:
+            continue
+        words = []
+        raw_ap = ev.get("raw", (None, None))[0]
+        for mode in ("overlay", "prior"):
+            ap = ev.get(mode, (None, None))[0]
+            if ap is None or raw_ap is None:
+                continue
+            d = ap - raw_ap
+            verdict = ("gain" if d > tolerance else "loss" if d < -tolerance
+                       else f"no change beyond ±{tolerance:g}")
+            words.append(f"{mode} vs raw AP {d:+.3f} ({verdict})")
+        scored = [(ap, p) for p, (ap, _) in ev.items() if ap is not None]
+        if scored:
+            best_ap, best = max(scored)
+            lamr = ev[best][1]
+            target = SCENE_TARGETS.get(case)
+            text = f"best mode {best} AP {best_ap:.3f}" + (
+                f", LAMR {lamr:.3f}" if lamr is not None else "")
+            if target:
+                met = best_ap >= target[0] and lamr is not None and lamr <= target[1]
+                text += (f" — target AP ≥ {target[0]:g}, LAMR ≤ {target[1]:g} "
+                         f"{'met' if met else 'not met'}")
+            words.append(text)
+        parts.append(f"{case}: " + "; ".join(words))
+    return "Findings (computed from the table): " + ". ".join(parts) + "."
 
 
 def _real_section(rows: dict[str, Any]) -> list[Any]:
@@ -255,15 +310,19 @@ def reproduce(
     out = Path(out_dir)
     cache = ResultCache(out / "cache" if cache_dir is None else cache_dir)
     plan = build_tasks(options)
-    results: dict[str, dict[str, Any]] = {}
-    timings: dict[str, float] = {}
-    for experiment, rows in plan.items():
-        t = time.perf_counter()
-        values = run_tasks([task for _, task in rows], cache=cache, n_jobs=n_jobs,
-                           dask_address=dask_address, progress=progress,
-                           description=experiment)
-        results[experiment] = {name: v for (name, _), v in zip(rows, values)}
-        timings[experiment] = time.perf_counter() - t
+    # one task list over all experiments, so the workers stay busy to the end
+    context = {} if cache.folder is None else {"layout_cache": str(Path(cache.folder) / "layouts")}
+    flat = [(experiment, name, replace(task, context={**task.context, **context}))
+            for experiment, rows in plan.items() for name, task in rows]
+    values = run_tasks([task for _, _, task in flat], cache=cache, n_jobs=n_jobs,
+                       dask_address=dask_address, progress=progress,
+                       description="chapter 6 tasks")
+    results: dict[str, dict[str, Any]] = {experiment: {} for experiment in plan}
+    timings: dict[str, float] = dict.fromkeys(plan, 0.0)
+    for (experiment, name, _), v in zip(flat, values):
+        results[experiment][name] = v
+        if isinstance(v, dict):
+            timings[experiment] += float(v.get("task_seconds", 0.0))
     report = Report(
         "Scene Workbench: thesis chapter 6 reproduced",
         ("Each table puts the thesis's published value beside ours and the difference. "
