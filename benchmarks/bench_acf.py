@@ -42,11 +42,12 @@ HOG_SCRIPT = textwrap.dedent("""
     hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
     bgr = np.ascontiguousarray(img[:, :, ::-1])
     hog.detectMultiScale(bgr, winStride=(8, 8), scale=1.05)
-    ts = []
+    ts, cs = [], []
     for _ in range(int(sys.argv[2])):
-        t = time.perf_counter(); hog.detectMultiScale(bgr, winStride=(8, 8), scale=1.05)
-        ts.append(time.perf_counter() - t)
-    print(min(ts), cv2.__version__)
+        t = time.perf_counter(); c = time.process_time()
+        hog.detectMultiScale(bgr, winStride=(8, 8), scale=1.05)
+        ts.append(time.perf_counter() - t); cs.append(time.process_time() - c)
+    print(min(ts), min(cs), cv2.__version__)
 """)
 
 
@@ -63,9 +64,12 @@ def _hog_python() -> Path | None:
     return py
 
 
-def time_hog(image: np.ndarray, repeats: int) -> float | None:
+def time_hog(image: np.ndarray, repeats: int) -> tuple[float, float] | None:
+    """Best wall and CPU seconds of HOG ``detectMultiScale`` (None when unavailable)."""
     py = _hog_python()
     if py is None:
+        print("  (create it with: python -m venv /tmp/hog-venv && "
+              "/tmp/hog-venv/bin/pip install 'opencv-python-headless<5' numpy)")
         return None
     tmp = Path("/tmp/bench_acf_image.npy")
     np.save(tmp, image)
@@ -77,19 +81,52 @@ def time_hog(image: np.ndarray, repeats: int) -> float | None:
     if out.returncode != 0:
         print("  HOG run failed:", out.stderr.strip().splitlines()[-1:])
         return None
-    t, ver = out.stdout.split()
-    print(f"  HOG (OpenCV {ver}) detectMultiScale: {float(t) * 1e3:.1f} ms")
-    return float(t)
+    t, c, ver = out.stdout.split()
+    print(f"  HOG (OpenCV {ver}) detectMultiScale: {float(t) * 1e3:.1f} ms wall, "
+          f"{float(c) * 1e3:.1f} ms CPU")
+    return float(t), float(c)
 
 
-def best_time(fn, repeats: int) -> float:
+def best_time(fn, repeats: int, *, cpu: bool = False) -> float:
+    """Best of ``repeats`` runs after a warm-up: wall seconds, or CPU seconds of the process."""
+    clock = time.process_time if cpu else time.perf_counter
     fn()
     ts = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        ts.append(time.perf_counter() - t)
+        ts.append(clock() - t)
     return min(ts)
+
+
+def _cv_report(args, opts, nw, t0: float) -> int:
+    """2-fold CV of one class: AP VOC / COCO, LAMR, recall at IoU 0.5 and 0.3, with and
+    without box regression (the same trained detectors)."""
+    from workbench.acf.evaluate import cross_validate_detections, redetect, without_regression
+    from workbench.datasets import load
+
+    data = load(args.cv)
+    extra = load(args.cv_extra) if args.cv_extra else None
+    c = args.cv_class
+    cv = cross_validate_detections(data, classes=[c], k=2, options=opts, extra_train=extra,
+                                   box_regression=not args.no_regression)
+    t_train = time.perf_counter() - t0
+    variants = [("as trained", cv)]
+    if not args.no_regression:
+        variants.append(("no regression", redetect(cv, data, [without_regression(d)
+                                                              for d in cv.detectors])))
+    print(f"2-fold CV {args.cv} n_weak {nw}" + (f" + train {args.cv_extra}" if extra else "")
+          + f" ({t_train:.0f} s, load {os.getloadavg()[0]:.1f})")
+    shapes = [[(m.spec.model_ds, m.n_pos) for m in d.models] for d in cv.detectors]
+    print(f"  models per fold (model_ds, positives): {shapes}")
+    for name, v in variants:
+        r5, r3 = v.evaluate(iou=0.5)[c], v.evaluate(iou=0.3)[c]
+        rec5 = float(r5.recall.max()) if len(r5.recall) else 0.0
+        rec3 = float(r3.recall.max()) if len(r3.recall) else 0.0
+        print(f"  {name:14s} AP VOC {r5.ap_voc:.3f} COCO {r5.ap_coco:.3f} LAMR {r5.lamr:.3f} "
+              f"recall@0.5 {rec5:.3f} recall@0.3 {rec3:.3f} (AP@0.3 {r3.ap_voc:.3f}; "
+              f"{r5.n_det} detections, {r5.n_gt} boxes)")
+    return 0
 
 
 def main() -> int:
@@ -99,9 +136,19 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
     ap.add_argument("--skip-train", action="store_true", help="skip the training figure")
+    ap.add_argument("--detect-only", action="store_true",
+                    help="only the detection time (section 1) and the pyramid speed-up")
     ap.add_argument("--cv", default=None, metavar="SPEC",
                     help="instead: 2-fold cross-validated AP/LAMR of one class on SPEC")
     ap.add_argument("--cv-class", default="door")
+    ap.add_argument("--cv-extra", default=None, metavar="SPEC",
+                    help="with --cv: extra training images for every fold (never tested)")
+    ap.add_argument("--no-regression", action="store_true",
+                    help="with --cv: train without box regression")
+    ap.add_argument("--object-training-size", type=int, default=None,
+                    help="with --cv: model area side in pixels (default: from the boxes)")
+    ap.add_argument("--n-shapes", type=int, default=None, help="with --cv: aspect models")
+    ap.add_argument("--casc-thr", type=float, default=-1.0, help="with --cv: soft cascade")
     ap.add_argument("--n-weak", default="32,128,512")
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -110,16 +157,12 @@ def main() -> int:
     from workbench.acf.toy import toy_dataset
 
     if args.cv:
-        from workbench.acf.evaluate import cross_validate
-        from workbench.datasets import load
-
         nw = tuple(int(v) for v in args.n_weak.split(","))
-        opts = AcfOptions(n_weak=nw, n_neg=3000, n_acc_neg=6000)
+        opts = AcfOptions(n_weak=nw, n_neg=3000, n_acc_neg=6000,
+                          object_training_size=args.object_training_size,
+                          n_shapes=args.n_shapes, casc_thr=args.casc_thr)
         t0 = time.perf_counter()
-        res = cross_validate(load(args.cv), classes=[args.cv_class], k=2, options=opts)
-        print(f"2-fold CV {args.cv} n_weak {nw}: {res[args.cv_class].summary()} "
-              f"({time.perf_counter() - t0:.0f} s)")
-        return 0
+        return _cv_report(args, opts, nw, t0)
     n_train = 40 if args.quick else args.train_images
     print("== 1. detection, 640x480, one thread")
     try:
@@ -138,21 +181,39 @@ def main() -> int:
         print("  image: synth:doors seed 123")
     except Exception:
         print("  image: toy clutter")
+    print(f"  load average {os.getloadavg()[0]:.1f} (2 cores; wall times are inflated by "
+          f"other jobs, CPU times less so)")
     t_acf = best_time(lambda: det.detect(image), args.repeats)
+    c_acf = best_time(lambda: det.detect(image), args.repeats, cpu=True)
     prep, extra, _ = det.prepare(image, np.zeros(image.shape[:2], np.uint8)
                                  if det.prior != "raw" else None)
     t_pyr = best_time(lambda: det.pyramid(prep, extra), args.repeats)
-    print(f"  ACF detect: {t_acf * 1e3:.1f} ms (pyramid {t_pyr * 1e3:.1f} ms)")
-    t_hog = time_hog(image, args.repeats)
-    if t_hog:
-        print(f"  ratio ACF / HOG = {t_acf / t_hog:.2f} (target <= 0.30)")
+    c_pyr = best_time(lambda: det.pyramid(prep, extra), args.repeats, cpu=True)
+    print(f"  ACF detect: {t_acf * 1e3:.1f} ms wall, {c_acf * 1e3:.1f} ms CPU "
+          f"(pyramid {t_pyr * 1e3:.1f} ms wall, {c_pyr * 1e3:.1f} ms CPU)")
+    one = det.classes[0]
+    det_one = replace(det, classes=[one], models=[m for m in det.models if m.spec.label == one])
+    c_one = best_time(lambda: det_one.detect(image), args.repeats, cpu=True)
+    print(f"  ACF detect, class {one!r} only ({len(det_one.models)} aspect models): "
+          f"{c_one * 1e3:.1f} ms CPU")
+    hog = time_hog(image, args.repeats)
+    t_hog = None
+    if hog:
+        t_hog, c_hog = hog
+        print(f"  ratio ACF / HOG = {t_acf / t_hog:.2f} wall, {c_acf / c_hog:.2f} CPU; "
+              f"{one} only {c_one / c_hog:.2f} CPU (target <= 0.30); load average "
+              f"{os.getloadavg()[0]:.1f}")
 
     print("== 2. approximated vs exact pyramid")
     exact_opts = replace(det.options.pyramid, n_approx=0)
     det_exact = det.with_options(pyramid=exact_opts)
-    t_exact = best_time(lambda: det_exact.pyramid(prep, extra), args.repeats)
-    print(f"  pyramid approx {t_pyr * 1e3:.1f} ms, exact {t_exact * 1e3:.1f} ms, "
-          f"speed-up {t_exact / t_pyr:.2f}x (target >= 3)")
+    c_exact = best_time(lambda: det_exact.pyramid(prep, extra), args.repeats, cpu=True)
+    t_exact = c_exact
+    print(f"  pyramid approx {c_pyr * 1e3:.1f} ms CPU, exact {c_exact * 1e3:.1f} ms CPU, "
+          f"speed-up {c_exact / c_pyr:.2f}x (target >= 3)")
+    t_pyr = c_pyr
+    if args.detect_only:
+        return 0
     n_eval = 20 if args.quick else 60
     try:
         from workbench.datasets import synth
@@ -175,11 +236,15 @@ def main() -> int:
     print(f"== 3. training on {n_train} images of 640x480 (2 threads)")
     try:
         from workbench.datasets import synth
+        from workbench.datasets.base import ListDataset
 
-        train = synth.load("doors", n=n_train, seed=0, visibility="full")
+        spec_train = synth.load("doors", n=n_train, seed=0, visibility="full")
         t0 = time.perf_counter()
-        for i in range(len(train)):  # render once so that the figure is training only
-            train.image(i)
+        # render once into memory (synthetic sets do not cache) so that the figure is
+        # training only; benchmarks/bench_acf_train.py is the full-size training figure
+        train = ListDataset(list(spec_train.annotations()),
+                            [spec_train.image(i) for i in range(len(spec_train))],
+                            name="synth:doors")
         print(f"  rendering {n_train} images: {time.perf_counter() - t0:.1f} s")
     except Exception:
         train = toy_dataset(n_train, size=(480, 640), rng=0)

@@ -5,14 +5,19 @@ Prints the median wall time of ``workbench.layout.recover`` on a 640x480 image
 median time of one OpenCV LSD pass on the same image, their ratio (target
 <= 10x), each stage's share, and the process's peak resident memory.
 
+With a model that has the re-estimation stage (the default), the recovery is
+timed with it and, as a peer in the same run, without it
+(``LayoutOptions(reestimate=False)``).
+
 Usage::
 
-    python benchmarks/bench_layout.py [--image PATH] [--repeats 5]
+    python benchmarks/bench_layout.py [--image PATH] [--model M.npz] [--repeats 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import resource
 import sys
@@ -44,13 +49,17 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", default=None)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--model", default=None, help="layout model .npz (default: shipped)")
     args = ap.parse_args()
     image, source = _image(args.image)
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     lsd = cv2.createLineSegmentDetector()
-    model = load_model()
+    model = load_model(args.model)
+    single = dataclasses.replace(model.options, reestimate=False)
+    has_re = model.surface2 is not None
     recover(image, model=model)  # warm up (numba compilation, imports)
-    t_lsd, t_all, stages = [], [], []
+    recover(image, model=model, options=single)
+    t_lsd, t_all, t_one, stages = [], [], [], []
     for _ in range(args.repeats):
         t = time.perf_counter()
         lsd.detect(gray)
@@ -59,11 +68,20 @@ def main() -> int:
         r = recover(image, model=model)
         t_all.append(time.perf_counter() - t)
         stages.append(r.timings)
+        if has_re:
+            t = time.perf_counter()
+            recover(image, model=model, options=single)
+            t_one.append(time.perf_counter() - t)
     lsd_s, all_s = float(np.median(t_lsd)), float(np.median(t_all))
-    print(f"image: {source} at 640x480; found={r.found}")
+    print(f"image: {source} at 640x480; found={r.found}; load average "
+          f"{os.getloadavg()[0]:.1f}")
     print(f"one LSD pass       {1000 * lsd_s:8.1f} ms")
     print(f"whole recovery     {1000 * all_s:8.1f} ms   ratio {all_s / lsd_s:6.1f}x LSD "
-          "(target <= 10x)")
+          f"(target <= 10x){' with re-estimation' if has_re else ''}")
+    if has_re:
+        one_s = float(np.median(t_one))
+        print(f"single pass        {1000 * one_s:8.1f} ms   ratio {one_s / lsd_s:6.1f}x LSD "
+              "(reestimate=False)")
     keys = [k for k in stages[0] if k != "total"]
     total = np.median([s["total"] for s in stages])
     for k in keys:

@@ -20,6 +20,10 @@ Tasks
     have been seen (camera on); until it is, the robot explores (thesis 6.4.2).
 ``wander``
     Reactive wandering on the LIDAR alone (no planner); for tests and benchmarks.
+``patrol``
+    Drive a route of waypoints (``goal="x,y; x,y; ..."`` or the world's
+    :data:`workbench.scene.worlds.ROUTES` entry) for ``RunOptions.patrol_laps`` laps:
+    the revisits that landmark loop closure needs (thesis 6.4).
 
 Frames: the SLAM map frame is the world frame (the first odometry pose handed to
 the SLAM is the spawn pose, as when an initial pose is given in RViz), so goals,
@@ -44,9 +48,10 @@ from sim2d.world import World
 from workbench.errors import WorkbenchError
 from workbench.scene.plan import FloorPlan
 
-__all__ = ["RunOptions", "GoalOutcome", "SimResult", "run", "parse_goal", "TASKS"]
+__all__ = ["RunOptions", "GoalOutcome", "SimResult", "run", "parse_goal", "parse_route",
+           "TASKS"]
 
-TASKS = ("explore", "goto", "wander")
+TASKS = ("explore", "goto", "wander", "patrol")
 
 
 @dataclass(frozen=True)
@@ -77,6 +82,13 @@ class RunOptions:
         End the run when the task is finished (else idle until ``seconds``).
     landmark_standoff_m : float
         Distance in front of a landmark the robot drives to, metres.
+    return_home : bool
+        ``explore``: when no frontier is left, drive back to the spawn point before
+        stopping (default; the way back re-observes the map and closes loops).
+    landmarks : LandmarkCameraOptions or None
+        Options of the camera landmarks (:mod:`sim2d.landmarks_camera`); None = defaults.
+    patrol_laps : int
+        Laps of the ``patrol`` task's route.
     """
 
     physics_hz: float = 50.0
@@ -86,9 +98,12 @@ class RunOptions:
     odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
     spawn: tuple[float, float, float] | None = None
     goal_tolerance_m: float = 0.3
-    replan_s: float = 6.0
+    replan_s: float = 2.0
     stop_when_done: bool = True
     landmark_standoff_m: float = 0.8
+    return_home: bool = True
+    landmarks: Any = None
+    patrol_laps: int = 2
 
     def __post_init__(self) -> None:
         if not 5.0 <= self.physics_hz <= 1000.0:
@@ -214,7 +229,7 @@ class SimResult:
 
     def metrics(self) -> dict[str, Any]:
         """ATE/RPE (SLAM and odometry), map quality, loop closures, goals, speed."""
-        from sim2d.sim_metrics import ate, loop_closure_metrics, map_metrics, rpe
+        from sim2d.sim_metrics import ate, loop_closure_metrics, rpe
 
         out: dict[str, Any] = {
             "world": self.world, "task": self.task, "seed": self.seed,
@@ -236,14 +251,7 @@ class SimResult:
             out["rpe_1s"] = asdict(r)
             out["rpe_1s_odometry"] = asdict(ro)
         if self.slam is not None:
-            world = World(self.plan)
-            truth = world.ground_truth_grid(resolution_m=self.slam.grid.resolution_m)
-            g = self.slam.grid
-            m = map_metrics(g.probabilities(), tuple(g.origin_xy), g.resolution_m, truth,
-                            start_xy=self.spawn[:2])
-            out["map"] = asdict(m)
-            # true free space reachable from the spawn point
-            out["map"]["spawn"] = list(self.spawn)
+            out["map"] = self.map_metrics()
             lc = loop_closure_metrics(self.loop_closures(), self.keyframe_truth)
             out["loop_closures"] = asdict(lc)
             out["landmarks_mapped"] = len(self.slam.landmarks())
@@ -255,6 +263,72 @@ class SimResult:
         return out
 
     scan_rate_hz: float = 5.0
+
+    def map_metrics(self) -> dict[str, Any]:
+        """Map quality (:func:`sim2d.sim_metrics.map_metrics`) against the observable free
+        space (:func:`sim2d.sim_metrics.observable_free`), the map placed in the world by
+        the same rigid SE(2) alignment of the estimated trajectory to the true one that
+        the ATE uses (Sturm et al. 2012): the SLAM fixes its frame only by the spawn pose,
+        and a small heading error there turns the whole map; ``unaligned`` holds the
+        figures in the SLAM's own map frame (= the world frame when nothing drifted)."""
+        from sim2d.sim_metrics import map_metrics, observable_free_cached, trajectory_alignment
+
+        world = World(self.plan)
+        g = self.slam.grid
+        truth = world.ground_truth_grid(resolution_m=g.resolution_m)
+        seen = observable_free_cached(truth, world.edges, self.spawn[:2])
+        frame = (0.0, 0.0, 0.0)
+        if len(self.truth):
+            frame = tuple(float(v) for v in trajectory_alignment(self.estimate, self.truth))
+        kw = dict(start_xy=self.spawn[:2], observable=seen)
+        p = g.probabilities()
+        out = asdict(map_metrics(p, tuple(g.origin_xy), g.resolution_m, truth, frame=frame,
+                                 **kw))
+        out["alignment"] = list(frame)
+        out["unaligned"] = asdict(map_metrics(p, tuple(g.origin_xy), g.resolution_m, truth,
+                                              **kw))
+        out["spawn"] = list(self.spawn)
+        out["timeline"] = self.coverage_timeline(truth=truth, observable=seen, frame=frame)
+        return out
+
+    def coverage_timeline(self, *, step_s: float = 30.0, truth: Any = None,
+                          observable: np.ndarray | None = None,
+                          frame: Sequence[float] = (0.0, 0.0, 0.0)) -> list[list[float]]:
+        """How the map grew: ``[t_s, coverage, iou]`` every ``step_s`` simulated seconds.
+
+        The map at time ``t`` is rebuilt from the keyframes taken until ``t``, at their
+        final (optimised) poses -- the map as the robot would have had it with every
+        later loop closure already known -- and scored as :meth:`map_metrics` scores
+        the final one. It shows whether the time budget was spent well: a flat
+        stretch is time that added nothing to the map.
+        """
+        from sim2d.sim_metrics import map_metrics, observable_free_cached
+        from sim2d.slam.grid import OccupancyGrid
+
+        if self.slam is None or not self.slam.keyframes:
+            return []
+        if step_s <= 0:
+            raise WorkbenchError(f"coverage_timeline: `step_s` must be > 0, got {step_s}")
+        g = self.slam.grid
+        if truth is None:
+            world = World(self.plan)
+            truth = world.ground_truth_grid(resolution_m=g.resolution_m)
+            observable = observable_free_cached(truth, world.edges, self.spawn[:2])
+        grid = OccupancyGrid(resolution_m=g.resolution_m, origin_xy=tuple(g.origin_xy),
+                             shape=g.shape, growable=False, sensor_model=g.sensor_model)
+        kfs = self.slam.keyframes
+        poses = [np.asarray(self.slam.graph.nodes[kf.index], dtype=float) for kf in kfs]
+        out: list[list[float]] = []
+        k = 0
+        for t in np.arange(step_s, self.sim_time_s + step_s, step_s):
+            t = min(float(t), self.sim_time_s)
+            while k < len(kfs) and kfs[k].scan.stamp_s <= t + 1e-9:
+                grid.update(poses[k], kfs[k].scan)
+                k += 1
+            m = map_metrics(grid.probabilities(), tuple(grid.origin_xy), grid.resolution_m,
+                            truth, start_xy=self.spawn[:2], frame=frame, observable=observable)
+            out.append([round(t, 1), round(m.coverage, 4), round(m.iou, 4)])
+        return out
 
 
 # ---------------------------------------------------------------------------- goals
@@ -319,6 +393,91 @@ class _Wander:
         return v, w
 
 
+def parse_route(route: str | Sequence[Sequence[float]]) -> list[tuple[float, float]]:
+    """Waypoints of a patrol route: ``"x,y; x,y; ..."`` or a sequence of ``(x, y)``, metres.
+
+    Examples
+    --------
+    >>> parse_route("18.9,1; 18.9,11")
+    [(18.9, 1.0), (18.9, 11.0)]
+    """
+    items = [w for w in route.split(";") if w.strip()] if isinstance(route, str) else route
+    out = []
+    for w in items:
+        kind, xy = parse_goal(w) if isinstance(w, str) else ("xy", parse_goal(w)[1])
+        if kind != "xy":
+            raise WorkbenchError(f"patrol route waypoint {w!r} must be 'x,y' in metres "
+                                 "(route: 'x,y; x,y; ...')")
+        out.append((float(xy[0]), float(xy[1])))
+    if len(out) < 2:
+        raise WorkbenchError(f"a patrol route needs at least two waypoints, got {route!r}")
+    return out
+
+
+class _Patrol:
+    """Drive a route of waypoints, lap after lap: the revisits of loop closure (thesis 6.4).
+
+    A security or delivery robot drives the same corridors again and again; the second
+    lap sees the landmarks of the first from the same side, which is when a robot can
+    recognise them. Each waypoint is planned to on the SLAM map (unknown space allowed)
+    with the :class:`sim2d.navigation.Navigator`; a waypoint it cannot reach or fails
+    on is skipped (counted in :attr:`skipped`). Ends ``"patrolled"`` after ``laps``
+    laps and the return to the first waypoint.
+    """
+
+    LEG_STEP_M = 2.0
+    RETRIES = 25
+
+    def __init__(self, run: _Loop, route: list[tuple[float, float]], laps: int) -> None:
+        from sim2d import navigation
+
+        o = run.options
+        dwa = navigation.DWAOptions(controller_frequency_hz=o.lidar.rate_hz, vx_samples=11,
+                                    vth_samples=21, lookahead_m=0.5, xy_goal_tolerance_m=0.05,
+                                    min_vel_x=0.0)
+        self.nav = navigation.Navigator(navigation.NavigatorOptions(
+            goal_tolerance_m=max(o.goal_tolerance_m, 0.5), dwa=dwa,
+            plan=navigation.PlanOptions(allow_unknown=True)))
+        self.run = run
+        corners = [np.asarray(run.spawn[:2], dtype=float)] + [
+            np.asarray(w, dtype=float) for w in route] * int(laps) + [
+            np.asarray(route[0], dtype=float)]
+        # waypoints every <= 2 m along the legs: each lies within the LIDAR's reach of
+        # mapped space, so the planner has a map to plan on
+        self.route = [corners[0]]
+        for a, b in zip(corners[:-1], corners[1:]):
+            n = max(1, int(np.ceil(np.hypot(*(b - a)) / self.LEG_STEP_M)))
+            self.route += [a + (b - a) * (i / n) for i in range(1, n + 1)]
+        self.k = -1
+        self.skipped = 0
+        self.retries = 0
+        self.done = False
+        self.status = "patrolling"
+
+    def control(self, t: float, pose: np.ndarray, scan: LaserScan) -> tuple[float, float]:
+        if self.done:
+            return 0.0, 0.0
+        st = self.nav.status if self.k >= 0 else "reached"
+        if st in ("unreachable", "failed") and self.retries < self.RETRIES:
+            self.retries += 1            # the map may not reach it yet: turn and retry
+            self.nav.set_goal(self.route[self.k])
+            return 0.0, 0.5
+        if st in ("reached", "unreachable", "failed"):
+            self.skipped += st != "reached"
+            self.retries = 0
+            self.k += 1
+            if self.k >= len(self.route):
+                self.done, self.status = True, "patrolled"
+                self.run.base.stop()
+                return 0.0, 0.0
+            self.nav.set_goal(self.route[self.k])
+        cmd = self.nav.step(pose, self.run.velocity(), self.run.slam.grid,
+                            _scan_world_points(pose, scan), time_s=t)
+        self.run.path = cmd.path
+        self.status = f"patrolling: waypoint {self.k + 1} of {len(self.route)}"
+        return float(cmd.v), float(cmd.w)
+
+
 class _Navigate:
     """Exploration or a goal, driven by :class:`sim2d.navigation.Navigator`.
 
@@ -369,9 +528,10 @@ class _Navigate:
         self.blacklist: list[np.ndarray] = []
         self.outcome: GoalOutcome | None = None
         self.last_frontier_t = -1e9
-        self.frontier_targets: list[np.ndarray] = []
+        self.frontier_options = navigation.FrontierOptions(min_size_cells=8, approach_m=0.4)
+        self.frontier_scored: list[Any] = []
         self.frontier_cells = np.zeros((0, 2))
-        self.frontier_sizes_m: list[float] = []
+        self.target_timeout_s = self.FRONTIER_TIMEOUT_S
         self.target_t = 0.0
         self.retry_goal_t = -1e9
 
@@ -383,36 +543,50 @@ class _Navigate:
         lm = self.run.find_landmark(self.goal_value["text"], self.goal_value["kind"])
         return None if lm is None else self.run.standoff(lm)
 
-    def _frontiers(self, t: float) -> list[np.ndarray]:
-        if t - self.last_frontier_t >= self.run.options.replan_s:
+    def _frontiers(self, t: float, pose: np.ndarray, *, max_age_s: float | None = None) -> list:
+        """Reachable frontiers priced from ``pose`` (:func:`sim2d.navigation.score_frontiers`),
+        recomputed when older than ``max_age_s`` (default ``replan_s``)."""
+        age = self.run.options.replan_s if max_age_s is None else max_age_s
+        if t - self.last_frontier_t >= age:
             self.last_frontier_t = t
             # cells neither confidently free nor occupied count as unknown: otherwise
             # a band of weak evidence at the end of the beams hides the frontier
-            grid = self.run.slam.grid.copy()
-            grid.log_odds[~(grid.free() | grid.occupied())] = 0.0
-            fr = self.nav.frontier_clusters(grid, min_size_cells=8)
-            self.frontier_targets = [np.asarray(f.target_xy, dtype=float) for f in fr]
-            self.frontier_sizes_m = [f.size * grid.resolution_m for f in fr]
-            self.frontier_cells = (np.vstack([grid.cell_to_world(f.cells) for f in fr])
+            grid = self.run.slam.grid
+            fgrid = grid.copy()
+            fgrid.log_odds[~(fgrid.free() | fgrid.occupied())] = 0.0
+            o = self.explorer.options
+            cm = self.nav.Costmap.from_grid(grid, inflation_radius_m=o.inflation_radius_m,
+                                            cost_scaling_factor=o.cost_scaling_factor,
+                                            robot_radius_m=o.robot_radius_m)
+            fr = self.nav.score_frontiers(grid, cm, pose[:2], frontier_grid=fgrid,
+                                          blacklist=self.blacklist, options=self.frontier_options)
+            self.frontier_scored = fr
+            self.frontier_cells = (np.vstack([grid.cell_to_world(f.frontier.cells) for f in fr])
                                    if fr else np.zeros((0, 2)))
-        return self.frontier_targets
+        return self.frontier_scored
 
-    def _still_frontier(self, xy: np.ndarray, t: float) -> bool:
-        """True if a frontier cell lies within 0.5 m of ``xy`` (the target is still useful)."""
-        self._frontiers(t)
+    def _still_frontier(self, xy: np.ndarray, t: float, pose: np.ndarray) -> bool:
+        """True if a reachable frontier cell lies within 0.5 m of ``xy`` (still useful)."""
+        self._frontiers(t, pose)
         cells = self.frontier_cells
         return bool(len(cells)) and float(np.min(np.hypot(*(cells - xy).T))) < 0.5
 
     def _pick_frontier(self, pose: np.ndarray, t: float,
                        towards: np.ndarray | None = None) -> np.ndarray | None:
-        cands = [(c, size) for c, size in zip(self._frontiers(t), self.frontier_sizes_m)
-                 if all(np.hypot(*(c - b)) > 1.0 for b in self.blacklist)]
+        r = self.frontier_options.blacklist_radius_m
+        cands = [f for f in self._frontiers(t, pose, max_age_s=1.0)
+                 if all(np.hypot(*(f.target_xy - b)) > r for b in self.blacklist)]
         if not cands:
             return None
         if towards is not None:
-            return min(cands, key=lambda cs: float(np.hypot(*(cs[0] - towards))))[0]
-        # utility: frontier length per metre of travel (big, near frontiers first)
-        return max(cands, key=lambda cs: cs[1] / (1.0 + float(np.hypot(*(cs[0] - pose[:2])))))[0]
+            best = min(cands, key=lambda f: float(np.hypot(*(f.target_xy - towards))))
+        else:
+            # utility: frontier length per metre of planned travel (score_frontiers)
+            best = max(cands, key=lambda f: f.utility)
+        # give up a frontier that takes much longer than driving there at full speed
+        self.target_timeout_s = min(self.FRONTIER_TIMEOUT_S,
+                                    15.0 + 2.0 * best.cost_m / self.explorer.options.dwa.max_vel_x)
+        return np.asarray(best.target_xy, dtype=float).copy()
 
     def _goal_in_mapped_obstacle(self, goal: np.ndarray) -> bool:
         g = self.run.slam.grid
@@ -429,8 +603,8 @@ class _Navigate:
                       towards: np.ndarray | None) -> tuple[float, float] | None:
         """One exploration tick; None when no frontier is left."""
         nav = self.explorer
-        frontier_ok = self.target is not None and self._still_frontier(self.target, t)
-        overdue = t - self.target_t > self.FRONTIER_TIMEOUT_S
+        frontier_ok = self.target is not None and self._still_frontier(self.target, t, pose)
+        overdue = t - self.target_t > self.target_timeout_s
         if (self.target is None or nav.status not in ("active", "recovering") or overdue
                 or not frontier_ok or np.hypot(*(self.target - pose[:2])) < 0.5):
             if self.target is not None and (nav.status in ("unreachable", "failed") or overdue
@@ -486,14 +660,39 @@ class _Navigate:
             return 0.0, 0.0
         out = self._explore_step(pose, t, scan, towards)
         if out is not None:
+            if self.mode == "home":  # a frontier (re)appeared on the way home
+                self.mode = "explore"
+                self.status = "running"
             return out
         if self.task == "explore":
-            self.status, self.done = "explored", True
+            return self._return_home(pose, t, scan)
         elif self.goal_xy is not None:
             self._finish(t, False, "unreachable: no path, and no frontier left to explore",
                          self.goal_xy)
         else:
             self._finish(t, False, "landmark not found: map explored", None)
+        return 0.0, 0.0
+
+    def _return_home(self, pose: np.ndarray, t: float, scan: LaserScan) -> tuple[float, float]:
+        """No frontier left: drive back to the spawn point (``RunOptions.return_home``),
+        re-observing the map on the way (the revisits give loop closures), then stop
+        with the status "explored"."""
+        nav = self.explorer
+        if not self.run.options.return_home:
+            self.status, self.done = "explored", True
+            return 0.0, 0.0
+        if self.mode != "home":
+            self.mode = "home"
+            nav.set_goal(np.asarray(self.run.spawn[:2], dtype=float))
+            self.status = "returning home"
+        cmd = nav.step(pose, self.run.velocity(), self.run.slam.grid,
+                       _scan_world_points(pose, scan), time_s=t)
+        self.run.path = cmd.path
+        if cmd.status in ("active", "recovering"):
+            return float(cmd.v), float(cmd.w)
+        self.status, self.done = "explored", True
+        if cmd.status != "reached":
+            self.run.messages.append(f"explored; return home {cmd.status}: {cmd.reason}")
         return 0.0, 0.0
 
     def _finish(self, t: float, reached: bool, reason: str, target: np.ndarray | None) -> None:
@@ -554,7 +753,8 @@ class _Loop:
                 from sim2d.landmarks_camera import OracleDetector
 
                 detector = OracleDetector(self.camera)
-            self.landmark_camera = LandmarkCamera(cam.fx, cam.cx, detector=detector)
+            self.landmark_camera = LandmarkCamera(cam.fx, cam.cx, detector=detector,
+                                                  options=options.landmarks)
             if not self.landmark_camera.enabled:
                 self.messages.append(self.landmark_camera.message)
         self.path: np.ndarray | None = None
@@ -578,13 +778,37 @@ class _Loop:
         return None
 
     def standoff(self, lm: Any) -> np.ndarray:
-        """A point ``landmark_standoff_m`` from the landmark towards where it was seen from."""
+        """A free point about ``landmark_standoff_m`` from the landmark, towards where it
+        was seen from.
+
+        The straight standoff can fall on an obstacle (an open door leaf beside a
+        plate, furniture): then the nearest candidate at 0.6-1.4 x the distance and up
+        to +-40 degrees off the viewing direction that has no mapped obstacle within
+        0.3 m (robot radius plus margin) is used.
+        """
         p = np.asarray(lm.position, dtype=float)
         d = np.asarray(lm.observer_xy, dtype=float) - p
         n = float(np.hypot(*d))
         if n < 1e-6:
             return p
-        return p + d / n * min(self.options.landmark_standoff_m, n)
+        r0 = min(self.options.landmark_standoff_m, n)
+        a0 = float(np.arctan2(d[1], d[0]))
+        grid = None if self.slam is None else self.slam.grid
+        first = p + d / n * r0
+        if grid is None:
+            return first
+        occ = grid.occupied()
+        reach = int(np.ceil(0.3 / grid.resolution_m))
+        for scale in (1.0, 1.25, 0.75, 1.5, 0.6, 1.75):
+            for da in (0.0, 0.35, -0.35, 0.7, -0.7):
+                q = p + r0 * scale * np.array([np.cos(a0 + da), np.sin(a0 + da)])
+                r, c = (int(v) for v in grid.world_to_cell(q))
+                if not bool(grid.contains(np.array([r, c]))):
+                    continue
+                win = occ[max(r - reach, 0):r + reach + 1, max(c - reach, 0):c + reach + 1]
+                if not win.any():
+                    return q
+        return first
 
 
 def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, seed: int = 0,
@@ -635,7 +859,7 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
         raise WorkbenchError("task 'goto' needs a goal: 'x,y' in metres or a plate text")
     options = options or RunOptions()
     plan = world if isinstance(world, FloorPlan) else load_world(str(world))
-    if task in ("explore", "goto") and not options.slam:
+    if task in ("explore", "goto", "patrol") and not options.slam:
         raise WorkbenchError(f"task {task!r} plans on the SLAM map; run with slam=True")
     loop = _Loop(plan, options, int(seed), detector)
     if task == "goto":
@@ -648,6 +872,14 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
                                                                           else str(goal))
     if task == "goto" and not isinstance(goal, str):
         ctrl = _Navigate(loop, task, f"{float(goal[0])},{float(goal[1])}")
+    if task == "patrol":
+        from workbench.scene.worlds import ROUTES
+
+        if goal is None and plan.name not in ROUTES:
+            raise WorkbenchError(f"task 'patrol' needs a route for world {plan.name!r}: "
+                                 "goal='x,y; x,y; ...' (CLI: --goal)")
+        ctrl = _Patrol(loop, parse_route(goal) if goal is not None else ROUTES[plan.name],
+                       options.patrol_laps)
     base, lidar = loop.base, loop.lidar
     steps_per_scan = max(1, int(round(options.physics_hz / options.lidar.rate_hz)))
     cam_every = (max(1, int(round(options.lidar.rate_hz / options.camera.rate_hz)))
@@ -675,7 +907,7 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
             n_frames += 1
             loop.last_image = image
             if loop.landmark_camera.enabled:
-                boxes = loop.landmark_camera.detect(image)
+                boxes = loop.landmark_camera.detect(image, stamp_s=t)
                 loop.last_boxes = boxes
                 obs = loop.landmark_camera.observe(image, scan, stamp_s=t, boxes=boxes)
                 n_obs += len(obs)
@@ -715,6 +947,8 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
         status = "goal reached" if out.reached else out.reason
     elif task == "explore" and status == "running":
         status = "timeout"
+    elif task == "explore" and status == "returning home":
+        status = "timeout (explored, returning home)"
     estimate = np.asarray(est).reshape(-1, 3)
     if loop.slam is not None and len(est):
         traj = np.asarray(loop.slam.trajectory(), dtype=float)

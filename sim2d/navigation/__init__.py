@@ -1,6 +1,6 @@
 """Navigation for the TurtleBot3: costmap, A*, DWA, frontiers, the navigator loop."""
 
-from sim2d.navigation.astar import PlanOptions, PlanResult, plan, plan_path
+from sim2d.navigation.astar import PlanOptions, PlanResult, cost_field, plan, plan_path
 from sim2d.navigation.costmap import (
     FREE,
     INSCRIBED,
@@ -10,6 +10,7 @@ from sim2d.navigation.costmap import (
     inflation_cost,
 )
 from sim2d.navigation.dwa import DWAOptions, DWAPlanner, DWAResult
+from sim2d.navigation.exploration import FrontierOptions, ScoredFrontier, score_frontiers
 from sim2d.navigation.frontiers import Frontier, frontier_clusters, frontiers
 from sim2d.navigation.navigator import (
     STATUSES,
@@ -24,6 +25,7 @@ __all__ = [
     "PlanResult",
     "plan",
     "plan_path",
+    "cost_field",
     "FREE",
     "INSCRIBED",
     "LETHAL",
@@ -36,6 +38,9 @@ __all__ = [
     "Frontier",
     "frontier_clusters",
     "frontiers",
+    "FrontierOptions",
+    "ScoredFrontier",
+    "score_frontiers",
     "STATUSES",
     "NavCommand",
     "Navigator",

@@ -7,7 +7,7 @@ import heapq
 import numpy as np
 from numba import njit
 
-__all__ = ["astar_grid"]
+__all__ = ["astar_grid", "dijkstra_grid"]
 
 
 @njit(cache=True)
@@ -69,3 +69,47 @@ def astar_grid(
     for k in range(len(path)):
         out[k] = path[len(path) - 1 - k]
     return out, g[goal], expanded
+
+
+@njit(cache=True)
+def dijkstra_grid(cell_cost: np.ndarray, start: int, res: float,
+                  max_cost: float) -> np.ndarray:  # pragma: no cover - compiled
+    """Cost of the cheapest path from ``start`` to every cell (the edge weights of
+    :func:`astar_grid`), ``inf`` where unreachable or beyond ``max_cost``; (rows, cols)."""
+    rows, cols = cell_cost.shape
+    n = rows * cols
+    g = np.full(n, np.inf)
+    closed = np.zeros(n, dtype=np.bool_)
+    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+    step = np.array([1.4142135623730951, 1.0, 1.4142135623730951, 1.0, 1.0,
+                     1.4142135623730951, 1.0, 1.4142135623730951]) * res
+    g[start] = 0.0
+    heap = [(0.0, np.int64(start))]
+    while len(heap) > 0:
+        d, idx = heapq.heappop(heap)
+        if closed[idx]:
+            continue
+        closed[idx] = True
+        if d > max_cost:
+            g[idx] = np.inf
+            continue
+        r, c = idx // cols, idx % cols
+        for k in range(8):
+            nr, nc = r + dr[k], c + dc[k]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            m = cell_cost[nr, nc]
+            if not np.isfinite(m):
+                continue
+            nidx = nr * cols + nc
+            if closed[nidx]:
+                continue
+            ng = d + step[k] * m
+            if ng < g[nidx]:
+                g[nidx] = ng
+                heapq.heappush(heap, (ng, np.int64(nidx)))
+    for i in range(n):
+        if not closed[i]:
+            g[i] = np.inf
+    return g.reshape(rows, cols)

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim2d.navigation._astar_kernel import astar_grid
+from sim2d.navigation._astar_kernel import astar_grid, dijkstra_grid
 from sim2d.navigation.costmap import INSCRIBED, NO_INFORMATION, Costmap
 from workbench.errors import WorkbenchError
 
-__all__ = ["PlanOptions", "PlanResult", "plan", "plan_path", "cell_step_costs"]
+__all__ = ["PlanOptions", "PlanResult", "plan", "plan_path", "cell_step_costs", "cost_field"]
 
 
 @dataclass(frozen=True)
@@ -160,3 +160,52 @@ def plan(
 def plan_path(costmap: Costmap, start_xy, goal_xy, *, options: PlanOptions | None = None):
     """:func:`plan`'s path only: ``(N, 2)`` ndarray, or None when there is none."""
     return plan(costmap, start_xy, goal_xy, options=options).path
+
+
+def cost_field(costmap: Costmap, start_xy, *, options: PlanOptions | None = None,
+               max_cost: float = np.inf) -> np.ndarray:
+    """Cost of the cheapest path from ``start_xy`` to every cell (Dijkstra, 1959).
+
+    The same edge weights as :func:`plan` (weighted metres), so ``field[goal]`` is the
+    cost :func:`plan` reports for that goal; one call prices every frontier at once.
+
+    Parameters
+    ----------
+    costmap : Costmap
+    start_xy : (float, float)
+        World metres. As in :func:`plan`, the start cell may be in inflated space.
+    options : PlanOptions, optional
+        ``cost_weight``, ``lethal_cost``, ``allow_unknown``, ``unknown_cost``.
+    max_cost : float
+        Cells costing more are left ``inf`` (stops the search early).
+
+    Returns
+    -------
+    (rows, cols) float ndarray
+        Weighted metres; ``inf`` where unreachable (all ``inf`` if the start is outside
+        the map or in an obstacle).
+
+    Examples
+    --------
+    >>> from sim2d.slam.grid import OccupancyGrid
+    >>> g = OccupancyGrid.from_occupancy(np.zeros((20, 20), bool), free=np.ones((20, 20), bool),
+    ...                                  resolution_m=0.1)
+    >>> cm = Costmap.from_grid(g)
+    >>> f = cost_field(cm, (0.05, 0.05))
+    >>> bool(np.isclose(f[0, 19], plan(cm, (0.05, 0.05), (1.95, 0.05)).cost))
+    True
+    """
+    if not isinstance(costmap, Costmap):
+        raise WorkbenchError(f"cost_field: `costmap` must be a Costmap, got "
+                             f"{type(costmap).__name__}")
+    opt = options or PlanOptions()
+    s = _point("start_xy", start_xy)
+    s_rc = costmap.world_to_cell(s)
+    if not costmap.contains(s_rc) or costmap.lethal[s_rc[0], s_rc[1]]:
+        return np.full(costmap.shape, np.inf)
+    mult = cell_step_costs(costmap, opt)
+    m0 = mult[s_rc[0], s_rc[1]]
+    mult[s_rc[0], s_rc[1]] = max(1.0, m0) if np.isfinite(m0) else 1.0
+    cols = costmap.shape[1]
+    return dijkstra_grid(mult, int(s_rc[0] * cols + s_rc[1]), costmap.resolution_m,
+                         float(max_cost))

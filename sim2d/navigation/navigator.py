@@ -14,12 +14,12 @@ give "failed".
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sim2d.navigation.astar import PlanOptions, plan
-from sim2d.navigation.costmap import NO_INFORMATION, Costmap
+from sim2d.navigation.costmap import NO_INFORMATION, Costmap, inflation_cost
 from sim2d.navigation.dwa import DWAOptions, DWAPlanner
 from sim2d.slam.grid import OccupancyGrid
 from sim2d.slam.landmarks import Landmark, normalize_text
@@ -56,6 +56,14 @@ class NavigatorOptions:
         Costmap cost of unknown cells (255: not planned through).
     plan : PlanOptions
     dwa : DWAOptions
+    plan_with_dwa_clearance : bool
+        Plan paths that keep the clearance the DWA accepts (its robot radius + safety
+        margin + raster error, about 0.15 m) where such a path exists, falling back to
+        the inscribed radius (default True; False plans at the inscribed radius only,
+        as ROS does).
+    dwa_map_obstacles_m : float
+        The DWA also avoids the map's occupied cells within this distance, metres
+        (0 = the scan points only). The LIDAR is blind below 0.12 m.
     """
 
     goal_tolerance_m: float = 0.15
@@ -73,6 +81,8 @@ class NavigatorOptions:
     unknown_cost: int = NO_INFORMATION
     plan: PlanOptions = field(default_factory=PlanOptions)
     dwa: DWAOptions = field(default_factory=lambda: DWAOptions(xy_goal_tolerance_m=0.05))
+    plan_with_dwa_clearance: bool = True
+    dwa_map_obstacles_m: float = 0.8
 
 
 @dataclass
@@ -191,11 +201,11 @@ class Navigator:
                   robot_radius_m=o.robot_radius_m, unknown_cost=o.unknown_cost)
         self.costmap = Costmap.from_grid(grid, obstacles_xy=obstacles if len(obstacles) else None,
                                          **kw)
-        res = plan(self.costmap, pose[:2], self.goal, options=o.plan)
+        res = self._plan(pose)
         if not res.found and len(obstacles):
             # Maybe only the live obstacles block it: try the static map.
             self.costmap = Costmap.from_grid(grid, **kw)
-            res = plan(self.costmap, pose[:2], self.goal, options=o.plan)
+            res = self._plan(pose)
         self._last_plan_t = t
         self.n_replans += 1
         if res.found:
@@ -204,6 +214,48 @@ class Navigator:
         self.path = None
         self.reason = res.reason
         return False
+
+    def _local_obstacles(self, pose, grid: OccupancyGrid, obstacles: np.ndarray) -> np.ndarray:
+        """The DWA's obstacles: the scan points plus the map's occupied cells within
+        ``dwa_map_obstacles_m`` (ROS's local costmap has the static map too). The
+        LDS-01 sees nothing nearer than 0.12 m -- a door leaf's tip touching the
+        0.105 m robot is invisible to the scan, but it is in the map."""
+        reach = self.options.dwa_map_obstacles_m
+        if reach <= 0:
+            return obstacles
+        rc = grid.world_to_cell(np.asarray(pose[:2], dtype=float))
+        n = int(np.ceil(reach / grid.resolution_m))
+        r0, c0 = max(int(rc[0]) - n, 0), max(int(rc[1]) - n, 0)
+        occ = grid.occupied()[r0:int(rc[0]) + n + 1, c0:int(rc[1]) + n + 1]
+        cells = np.argwhere(occ)
+        if not len(cells):
+            return obstacles
+        xy = grid.cell_to_world(cells + [r0, c0])
+        xy = xy[np.hypot(*(xy - pose[:2]).T) <= reach]
+        return np.vstack([obstacles, xy]) if len(obstacles) else xy
+
+    def _plan(self, pose):
+        """A* keeping the clearance the local planner needs, else the inscribed radius.
+
+        The DWA rejects rollouts nearer than its robot radius + safety margin + the
+        half-diagonal error of its obstacle raster; a global path squeezed closer than
+        that (past a door leaf's tip, say) is one the DWA cannot follow -- the robot
+        stops in front of the squeeze. So paths are planned with that clearance first,
+        and only when none exists (the robot is already closer to a wall, or the gap is
+        narrower) with the costmap's inscribed radius.
+        """
+        o = self.options
+        d = o.dwa
+        clearance = d.robot_radius_m + d.safety_margin_m + 0.02 * np.sqrt(2.0)
+        lethal = int(inflation_cost(np.array([clearance]), inscribed_radius_m=o.robot_radius_m,
+                                    inflation_radius_m=o.inflation_radius_m,
+                                    cost_scaling_factor=o.cost_scaling_factor)[0])
+        if o.plan_with_dwa_clearance and 0 < lethal < o.plan.lethal_cost:
+            res = plan(self.costmap, pose[:2], self.goal, options=replace(o.plan,
+                                                                          lethal_cost=lethal))
+            if res.found:
+                return res
+        return plan(self.costmap, pose[:2], self.goal, options=o.plan)
 
     def _start_recovery(self, pose, reason: str) -> NavCommand:
         o = self.options
@@ -259,11 +311,12 @@ class Navigator:
                 if self.reason in ("start in an obstacle",):
                     return self._start_recovery(pose, self.reason)
                 return self._stop("unreachable", self.reason)
-        r = self.dwa.evaluate(pose, velocity, self.path, obstacles)
+        local = self._local_obstacles(pose, grid, obstacles)
+        r = self.dwa.evaluate(pose, velocity, self.path, local)
         if not r.valid:
             if not self._replan(pose, grid, obstacles, time_s):
                 return self._stop("unreachable", self.reason)
-            r = self.dwa.evaluate(pose, velocity, self.path, obstacles)
+            r = self.dwa.evaluate(pose, velocity, self.path, local)
             if not r.valid:
                 return self._start_recovery(pose, "no collision-free command")
         if time_s - self._best_t > o.progress_timeout_s:

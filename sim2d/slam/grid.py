@@ -186,6 +186,10 @@ class OccupancyGrid:
         """Cells never observed (log-odds exactly 0)."""
         return self.log_odds == 0.0
 
+    def hit_counts(self) -> np.ndarray:
+        """Number of returns recorded in each cell, ``(rows, cols)`` float (a copy)."""
+        return self._hit_n.copy()
+
     def hit_points(self) -> np.ndarray:
         """Mean world position of the returns that fell in each cell, ``(rows, cols, 2)``.
 

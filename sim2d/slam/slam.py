@@ -113,6 +113,9 @@ class SlamOptions:
         less than this.
     landmark_min_confidence : float
         Detections below this score are ignored.
+    landmark_scan_agree_m : float
+        A landmark closure's verifying scan match must land within this distance of
+        the position the landmark implies (two independent witnesses agree).
     optimizer : OptimizeOptions
         Pose-graph solver settings.
     """
@@ -153,6 +156,7 @@ class SlamOptions:
     landmark_revisit_keyframes: int = 20
     landmark_agree_m: float = 0.2
     landmark_min_confidence: float = 0.5
+    landmark_scan_agree_m: float = 0.3
     optimizer: OptimizeOptions = field(default_factory=lambda: OptimizeOptions(kernel="huber"))
 
     def __post_init__(self) -> None:
@@ -396,8 +400,13 @@ class Slam:
         return g
 
     def _verify(self, i: int, j: int, guess: np.ndarray, source: str,
-                landmark_id: int | None = None) -> bool:
-        """Match keyframe ``i``'s scan against keyframe ``j``'s submap; accept or reject."""
+                landmark_id: int | None = None, expect_tol_m: float | None = None) -> bool:
+        """Match keyframe ``i``'s scan against keyframe ``j``'s submap; accept or reject.
+
+        With ``expect_tol_m`` (landmark hypotheses) the matched position must also lie
+        within that distance of ``guess``: scan and landmark are two independent
+        witnesses of the same correction, and must agree.
+        """
         opt = self.options
         kf_i = self.keyframes[i]
         current = self.graph.nodes[kf_i.index]
@@ -419,6 +428,10 @@ class Slam:
              f"position sigma {sigma:.3f} m > {opt.loop_max_sigma_m} (degenerate geometry)"),
             (correction <= gate, f"correction {correction:.2f} m > gate {gate:.2f} m"),
         ]
+        if expect_tol_m is not None:
+            off = float(np.hypot(*(m.pose[:2] - guess[:2])))
+            checks.append((off <= expect_tol_m, f"scan match {off:.2f} m from the landmark's "
+                                                f"correction > {expect_tol_m} m"))
         failed = [why for ok, why in checks if not ok]
         if failed:
             self.loop_closures.append(LoopClosure(i, j, source, False, "; ".join(failed),
@@ -549,5 +562,6 @@ class Slam:
         here = self.graph.nodes[self.keyframes[k].index]
         guess = np.array([here[0] + correction[0], here[1] + correction[1], here[2]])
         guess[2] = float(wrap_angle(guess[2]))
-        ok = self._verify(k, j, guess, "landmark", lm.id)
+        ok = self._verify(k, j, guess, "landmark", lm.id,
+                          expect_tol_m=opt.landmark_scan_agree_m)
         return "accepted" if ok else "rejected"

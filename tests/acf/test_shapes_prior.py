@@ -8,18 +8,25 @@ from workbench.annotation import LayoutAnnotation
 from workbench.errors import WorkbenchError
 
 
-def test_door_aspects_from_0_1_to_0_8_get_three_models():
+def test_door_aspects_from_0_1_to_0_8_get_models_at_most_1_5x_apart():
     r = np.random.default_rng(0)
     aspects = np.exp(r.uniform(np.log(0.1), np.log(0.8), 200))
     centres, assign = cluster_aspects(aspects)
-    assert len(centres) == 3
+    # 2-98 % of the log-uniform aspects span 0.96 * ln 8 = 2.0 -> ceil(2.0 / ln 1.5) = 5
+    assert len(centres) == 5
     assert np.all(np.diff(centres) > 0)
-    assert set(assign.tolist()) == {0, 1, 2}
+    assert set(assign.tolist()) == set(range(5))
+    # every box is within 1.5x of its model's aspect
+    ratio = np.exp(np.abs(np.log(aspects) - np.log(centres[assign])))
+    assert ratio.max() < 1.5
+    assert len(cluster_aspects(aspects, max_shapes=3)[0]) == 3
 
 
 def test_narrow_spread_gives_one_model_and_few_boxes_cap_the_count():
     assert len(cluster_aspects(np.full(50, 0.4))[0]) == 1
-    assert len(cluster_aspects(np.array([0.1, 0.8, 0.3] * 10), n_shapes=3)[0]) == 1
+    assert len(cluster_aspects(np.array([0.1, 0.8, 0.3] * 10), n_shapes=3)[0]) == 3
+    assert len(cluster_aspects(np.array([0.1, 0.8, 0.3] * 10), n_shapes=3,
+                               min_per_shape=20)[0]) == 1
 
 
 def test_specs_have_the_area_and_padding_in_shrink_multiples():

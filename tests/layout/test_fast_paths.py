@@ -83,3 +83,26 @@ def test_region_sums_equal_bincount():
     p64 = pix.astype(np.float64)
     ref = np.stack([np.bincount(lab, p64[:, j], minlength=20) for j in range(6)], 1)
     np.testing.assert_array_equal(got, ref)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 9), st.integers(1, 9), st.integers(1, 7), st.integers(0, 2**31),
+       st.booleans())
+def test_argmax_kernel_equals_numpy(h, w, k, seed, ties):
+    from workbench.layout._kernels import argmax_last_kernel
+
+    a = np.random.default_rng(seed).random((h, w, k)).astype(np.float32)
+    if ties:
+        a = np.round(a * 2) / 2
+    np.testing.assert_array_equal(argmax_last_kernel(a), a.argmax(-1))
+
+
+def test_felzenszwalb_scales_equal_skimage_at_working_size():
+    """Path halving in the union-find changes no merge at the surface stage's size."""
+    img = np.concatenate([_blobs(s, 72, 96) for s in (7, 8)], axis=0)  # 144 x 96
+    img = np.concatenate([img, _blobs(9, 144, 96)], axis=1)  # 144 x 192
+    smooth = gaussian(img_as_float64(img), sigma=[0.8, 0.8, 0], mode="reflect",
+                      channel_axis=-1)
+    scales = (40.0, 120.0, 400.0)
+    for s, g in zip(scales, felzenszwalb_scales(smooth, scales, 55)):
+        np.testing.assert_array_equal(g, felzenszwalb(img, scale=s, sigma=0.8, min_size=55))

@@ -5,12 +5,13 @@ import pytest
 
 from workbench.errors import WorkbenchError
 from workbench.layout.model_io import FORMAT_VERSION, load_model, save_model
+from workbench.layout.scoring import n_features
 
 
 def test_round_trip_keeps_trees_scorer_and_options(room_model, tmp_path):
     p = save_model(room_model, tmp_path / "m.npz")
     m = load_model(p)
-    x = np.random.default_rng(0).normal(size=(20, room_model.scorer.weights.size))
+    x = np.random.default_rng(0).normal(size=(20, n_features()))
     np.testing.assert_array_equal(m.scorer.score(x), room_model.scorer.score(x))
     assert m.options == room_model.options
     assert m.meta["format_version"] == FORMAT_VERSION

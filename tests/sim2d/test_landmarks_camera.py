@@ -43,12 +43,13 @@ def test_bearing_from_column_and_range_from_the_beam():
     u = cx - fx * np.tan(np.deg2rad(20.0))      # 20 degrees left
     box = FakeBox(u - 10, 100, 20, 40, "door")
     cam = LandmarkCamera(fx, cx, detector=FakeDetector([box]))
-    scan = scan_with({18: 2.0, 19: 2.0, 20: 2.1, 21: 2.2, 22: 2.2})
+    # a wall facing the robot across the bearing, 2.1 m away
+    scan = scan_with({k: 2.1 / np.cos(np.deg2rad(k - 20.0)) for k in range(16, 25)})
     image = np.full((480, 640, 3), 128, np.uint8)
     (obs,) = cam.observe(image, scan, stamp_s=3.0)
     assert obs.kind == "door"
-    assert obs.bearing_rad == pytest.approx(np.deg2rad(20.0))
-    assert obs.range_m == pytest.approx(2.1)
+    assert obs.bearing_rad == pytest.approx(np.deg2rad(20.0), abs=1e-3)
+    assert obs.range_m == pytest.approx(2.1, abs=5e-3)
     assert obs.descriptor is not None and obs.stamp_s == 3.0
 
 

@@ -88,3 +88,95 @@ def window_features(chns, rows, cols, mh, mw):  # pragma: no cover - compiled
                     out[n, p] = chns[c, rows[n] + r, cols[n] + q]
                     p += 1
     return out
+
+
+@njit(cache=True, nogil=True)
+def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step,
+                      casc_thr):  # pragma: no cover - compiled
+    """:func:`scan_level` of several models on one level, tree by tree.
+
+    The trees of all models are concatenated; model ``m`` owns trees
+    ``t_start[m]:t_start[m + 1]``. A node feature is given as (channel, row, col)
+    in the window (``fc, fr, fq``). Instead of running each window through its
+    trees (depth first), each tree runs over all windows still alive (breadth
+    first): a tree's offsets, thresholds and leaves stay in registers, the root
+    features of neighbouring windows are neighbours in memory, and the windows
+    rejected by the soft cascade are compacted away after each tree. Scores are
+    summed in tree order in float32 and a window is dropped as soon as its running
+    score is ``<= casc_thr``, as in :func:`scan_level`: the same windows and scores
+    bit for bit, in the same (row-major) order.
+
+    Parameters
+    ----------
+    chns : (C, H, W) float32, padded channels of one level
+    fc, fr, fq : (T, 3) int64, channel, row and column of each node's feature
+    thrs : (T, 3) float32, hs : (T, 4) float32
+    t_start : (M + 1,) int64, first tree of each model
+    mh, mw : (M,) int64, window sizes in cells
+    step : int, window step in cells
+    casc_thr : float, soft-cascade threshold
+
+    Returns
+    -------
+    model, rows, cols : (K,) int64; scores : (K,) float32
+    """
+    c_n, h, w = chns.shape
+    hw = h * w
+    flat = chns.reshape(-1)
+    n_m = t_start.shape[0] - 1
+    n_max = 0
+    for m in range(n_m):
+        n_r = (h - mh[m]) // step + 1
+        n_c = (w - mw[m]) // step + 1
+        if n_r > 0 and n_c > 0:
+            n_max += n_r * n_c
+    mods = np.empty(n_max, np.int64)
+    rows = np.empty(n_max, np.int64)
+    cols = np.empty(n_max, np.int64)
+    scores = np.empty(n_max, np.float32)
+    base = np.empty(n_max, np.int64)
+    score = np.empty(n_max, np.float32)
+    n_out = 0
+    for m in range(n_m):
+        n_r = (h - mh[m]) // step + 1
+        n_c = (w - mw[m]) // step + 1
+        if n_r <= 0 or n_c <= 0:
+            continue
+        n = 0
+        for i in range(n_r):
+            for j in range(n_c):
+                base[n] = i * step * w + j * step
+                score[n] = 0.0
+                n += 1
+        for t in range(t_start[m], t_start[m + 1]):
+            o0 = fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0]
+            o1 = fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1]
+            o2 = fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2]
+            t0 = thrs[t, 0]
+            t1 = thrs[t, 1]
+            t2 = thrs[t, 2]
+            h0 = hs[t, 0]
+            h1 = hs[t, 1]
+            h2 = hs[t, 2]
+            h3 = hs[t, 3]
+            k = 0
+            for q in range(n):
+                b = base[q]
+                if flat[b + o0] < t0:
+                    v = h0 if flat[b + o1] < t1 else h1
+                else:
+                    v = h2 if flat[b + o2] < t2 else h3
+                s = score[q] + v
+                base[k] = b
+                score[k] = s
+                k += s > casc_thr
+            n = k
+            if n == 0:
+                break
+        for q in range(n):
+            mods[n_out] = m
+            rows[n_out] = (base[q] // w)
+            cols[n_out] = base[q] % w
+            scores[n_out] = score[q]
+            n_out += 1
+    return mods[:n_out], rows[:n_out], cols[:n_out], scores[:n_out]

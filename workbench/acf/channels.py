@@ -217,6 +217,106 @@ def aggregate(channels: np.ndarray, shrink: int) -> np.ndarray:
     return cv2.resize(c, (w, h), interpolation=cv2.INTER_AREA).reshape(h, w, -1)
 
 
+@njit(cache=True, nogil=True)
+def _mag_bins_kernel(luv, n_orients):  # pragma: no cover - compiled
+    """Magnitude and orientation bin of :func:`_grad_kernel` without (gx, gy).
+
+    The same float32 expressions, with the strongest channel chosen by selects and
+    the bins counted as the boundaries passed (the first failing test of the while
+    loop of :func:`_grad_kernel`), so that the bytes are equal (tested) without
+    data-dependent branches.
+    """
+    h, w, _ = luv.shape
+    mag = np.empty((h, w), np.float32)
+    bins = np.empty((h, w), np.int8)
+    cs = np.empty(n_orients, np.float32)
+    sn = np.empty(n_orients, np.float32)
+    for k in range(n_orients):
+        cs[k] = np.cos(k * np.pi / n_orients)
+        sn[k] = np.sin(k * np.pi / n_orients)
+    half = np.float32(0.5)
+    bxs = np.empty(w, np.float32)
+    bys = np.empty(w, np.float32)
+    for y in range(h):
+        y0 = max(y - 1, 0)
+        y1 = min(y + 1, h - 1)
+        ra = luv[y0]
+        rb = luv[y1]
+        rc = luv[y]
+        for x in range(w):
+            x0 = max(x - 1, 0)
+            x1 = min(x + 1, w - 1)
+            gx0 = (rc[x1, 0] - rc[x0, 0]) * half
+            gy0 = (rb[x, 0] - ra[x, 0]) * half
+            gx1 = (rc[x1, 1] - rc[x0, 1]) * half
+            gy1 = (rb[x, 1] - ra[x, 1]) * half
+            gx2 = (rc[x1, 2] - rc[x0, 2]) * half
+            gy2 = (rb[x, 2] - ra[x, 2]) * half
+            m0 = gx0 * gx0 + gy0 * gy0
+            m1 = gx1 * gx1 + gy1 * gy1
+            m2 = gx2 * gx2 + gy2 * gy2
+            best = m0
+            bx = gx0
+            by = gy0
+            c1 = m1 > best
+            best = m1 if c1 else best
+            bx = gx1 if c1 else bx
+            by = gy1 if c1 else by
+            c2 = m2 > best
+            best = m2 if c2 else best
+            bx = gx2 if c2 else bx
+            by = gy2 if c2 else by
+            mag[y, x] = np.sqrt(best)
+            flip = by < 0 or (by == 0 and bx < 0)
+            bxs[x] = -bx if flip else bx
+            bys[x] = -by if flip else by
+        for x in range(w):
+            bx = bxs[x]
+            by = bys[x]
+            k = 0  # leading boundaries passed
+            alive = 1
+            for kk in range(1, n_orients):
+                alive &= np.int64(cs[kk] * by - sn[kk] * bx >= 0)
+                k += alive
+            bins[y, x] = k
+    return mag, bins
+
+
+@njit(cache=True, nogil=True)
+def _aggregate_gradients(mag, bins, shrink, n_orients, out):  # pragma: no cover - compiled
+    """Sum the (normalised) magnitude, whole and split by orientation bin, over
+    ``shrink x shrink`` blocks into ``out (1 + n_orients, h, w)``.
+
+    Each block is summed row by row (each row left to right, then the rows top to
+    bottom) and scaled by ``1 / shrink^2`` in float32: the arithmetic of OpenCV's
+    integer-factor ``INTER_AREA`` resize for shrink 4, so the result equals
+    aggregating the full-resolution channels with :func:`aggregate` bit for bit
+    (tested). A whole row of blocks is accumulated at once (cache-friendly).
+    """
+    _, h, w = out.shape
+    scale = np.float32(1.0 / (shrink * shrink))
+    n_k = n_orients + 1
+    acc = np.zeros((w, n_k), np.float32)
+    row = np.zeros((w, n_k), np.float32)
+    for i in range(h):
+        acc[:] = 0
+        for sy in range(shrink):
+            y = i * shrink + sy
+            row[:] = 0
+            for j in range(w):
+                for sx in range(shrink):
+                    x = j * shrink + sx
+                    v = mag[y, x]
+                    row[j, 0] += v
+                    row[j, 1 + bins[y, x]] += v
+            for j in range(w):
+                for k in range(n_k):
+                    acc[j, k] += row[j, k]
+        for k in range(n_k):
+            for j in range(w):
+                out[k, i, j] = acc[j, k] * scale
+
+
 def compute_channels(
     image: np.ndarray,
     *,
@@ -254,22 +354,40 @@ def compute_channels(
         raise WorkbenchError(f"image must be at least {opts.shrink} pixels on each side, "
                              f"got {w}x{h}")
     luv = conv_tri(rgb_to_luv(image), opts.smooth)
-    mag, _, _, bins = _grad_kernel(luv, opts.n_orients)
-    if opts.norm_rad > 0:
-        mag = mag / (conv_tri(mag, opts.norm_rad) + np.float32(opts.norm_const))
-    hist = np.zeros(mag.shape + (opts.n_orients,), np.float32)
-    np.put_along_axis(hist, bins.astype(np.intp)[..., None], mag[..., None], axis=2)
-    parts = [luv, mag[..., None], hist]
+    mag, bins = _mag_bins_kernel(luv, opts.n_orients)
+    norm = (conv_tri(mag, opts.norm_rad) if opts.norm_rad > 0
+            else np.zeros((0, 0), np.float32))
+    sh = opts.shrink
+    hc, wc = h // sh, w // sh
+    n_extra = 0
     if extra is not None:
         extra = np.asarray(extra, np.float32)
         if extra.ndim == 2:
             extra = extra[..., None]
         if extra.shape[:2] != (h, w):
             raise WorkbenchError(f"extra channels must be {h}x{w}, got {extra.shape[:2]}")
-        parts.append(extra)
-    full = np.concatenate(parts, axis=2)
-    agg = aggregate(full, opts.shrink)
-    return np.ascontiguousarray(agg.transpose(2, 0, 1))
+        n_extra = extra.shape[2]
+    if sh not in (1, 4):
+        # OpenCV's 2x2 and 8x8 area paths sum in an order that depends on the number of
+        # channels: aggregate the full (H, W, C) stack, as the toolbox's order defines
+        if opts.norm_rad > 0:
+            mag = mag / (norm + np.float32(opts.norm_const))
+        hist = np.zeros(mag.shape + (opts.n_orients,), np.float32)
+        np.put_along_axis(hist, bins.astype(np.intp)[..., None], mag[..., None], axis=2)
+        parts = [luv, mag[..., None], hist] + ([extra] if n_extra else [])
+        full = np.concatenate(parts, axis=2)
+        return np.ascontiguousarray(aggregate(full, sh).transpose(2, 0, 1))
+    # shrink 4 (the default) and 1: aggregate without building the full-resolution stack,
+    # colour and extra channels with OpenCV's area resize, the magnitude and orientation
+    # bins in one compiled pass with OpenCV's order of additions (equal bytes)
+    out = np.empty((4 + opts.n_orients + n_extra, hc, wc), np.float32)
+    out[:3] = aggregate(luv, sh).transpose(2, 0, 1)
+    if opts.norm_rad > 0:
+        mag = mag / (norm + np.float32(opts.norm_const))
+    _aggregate_gradients(mag, bins, sh, opts.n_orients, out[3:4 + opts.n_orients])
+    if n_extra:
+        out[4 + opts.n_orients:] = aggregate(np.ascontiguousarray(extra), sh).transpose(2, 0, 1)
+    return out
 
 
 def channel_names(options: ChannelOptions | None = None, n_extra: int = 0) -> list[str]:

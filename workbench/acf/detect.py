@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.acf._kernels import scan_level
+from workbench.acf._kernels import scan_level_models
 from workbench.acf.boosting import BoostedTrees
 from workbench.acf.options import AcfOptions
 from workbench.acf.prior import (
@@ -27,12 +27,13 @@ from workbench.acf.prior import (
     recover_confidences,
 )
 from workbench.acf.pyramid import Pyramid, chns_pyramid
+from workbench.acf.regression import clip_boxes
 from workbench.acf.shapes import ShapeSpec
 from workbench.annotation import Box
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
-__all__ = ["ShapeModel", "Detector", "nms", "scan_pyramid"]
+__all__ = ["ShapeModel", "Detector", "nms", "scan_pyramid", "scan_pyramid_models"]
 
 
 @dataclass
@@ -45,6 +46,8 @@ class ShapeModel:
     trees : BoostedTrees
     calibration : (2,) float, confidence = 1 / (1 + exp(-(a * score + b)))
     n_pos, n_neg : training windows of the last stage
+    regressor : BoxRegressor or None, box regression of the windows
+        (:mod:`workbench.acf.regression`); None = the model window as is
     """
 
     spec: ShapeSpec
@@ -52,6 +55,7 @@ class ShapeModel:
     calibration: tuple[float, float] = (1.0, 0.0)
     n_pos: int = 0
     n_neg: int = 0
+    regressor: Any = None  # workbench.acf.regression.BoxRegressor, applied before NMS
 
 
 def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) -> np.ndarray:
@@ -107,28 +111,76 @@ def scan_pyramid(
     scores : (K,) float32 raw boosted scores
     where : (K, 3) int ndarray, (level, row, col) of each window in cells
     """
+    return scan_pyramid_models(pyr, [model], stride=stride, casc_thr=casc_thr)[0]
+
+
+def _pack_models(models: list[ShapeModel], shrink: int) -> tuple[np.ndarray, ...]:
+    """Concatenated trees of several models, node features as (channel, row, col)."""
+    fc, fr, fq, thrs, hs = [], [], [], [], []
+    mh = np.array([m.spec.model_ds_pad[0] // shrink for m in models], np.int64)
+    mw = np.array([m.spec.model_ds_pad[1] // shrink for m in models], np.int64)
+    for m, h_, w_ in zip(models, mh, mw, strict=True):
+        f = np.asarray(m.trees.fids, np.int64).reshape(-1, 3)
+        fc.append(f // (h_ * w_))
+        fr.append((f % (h_ * w_)) // w_)
+        fq.append(f % w_)
+        thrs.append(np.asarray(m.trees.thrs, np.float32).reshape(-1, 3))
+        hs.append(np.asarray(m.trees.hs, np.float32).reshape(-1, 4))
+    t_start = np.r_[0, np.cumsum([len(f) for f in fc])].astype(np.int64)
+    return (np.concatenate(fc), np.concatenate(fr), np.concatenate(fq),
+            np.ascontiguousarray(np.concatenate(thrs)), np.ascontiguousarray(np.concatenate(hs)),
+            t_start, mh, mw)
+
+
+def scan_pyramid_models(
+    pyr: Pyramid, models: list[ShapeModel], *, stride: int, casc_thr: float
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`scan_pyramid` of several models, all in one pass over each level.
+
+    The trees run breadth first over the windows alive (see
+    :func:`workbench.acf._kernels.scan_level_models`); windows and scores equal
+    :func:`~workbench.acf._kernels.scan_level` per model bit for bit.
+
+    Returns
+    -------
+    list of (boxes, scores, where) per model, as :func:`scan_pyramid` returns them
+    """
     sh = pyr.shrink
-    mh, mw = model.spec.model_ds_pad[0] // sh, model.spec.model_ds_pad[1] // sh
-    off_y = (model.spec.model_ds_pad[0] - model.spec.model_ds[0]) / 2
-    off_x = (model.spec.model_ds_pad[1] - model.spec.model_ds[1]) / 2
     step = max(1, stride // sh)
-    t = model.trees
-    all_b, all_s, all_w = [], [], []
+    if not models:
+        return []
+    fc, fr, fq, thrs, hs, t_start, mh, mw = _pack_models(models, sh)
+    found: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in models]
     for lev, chns in enumerate(pyr.data):
-        rows, cols, sc = scan_level(chns, t.fids, t.thrs, t.hs, mh, mw, step, casc_thr)
+        mods, rows, cols, sc = scan_level_models(np.ascontiguousarray(chns, np.float32), fc,
+                                                 fr, fq, thrs, hs, t_start, mh, mw, step,
+                                                 float(casc_thr))
         if len(sc) == 0:
             continue
-        sy, sx = pyr.scaleshw[lev]
-        x = (cols * sh - pyr.pad[1] * sh + off_x) / sx
-        y = (rows * sh - pyr.pad[0] * sh + off_y) / sy
-        w = np.full(len(sc), model.spec.model_ds[1] / sx)
-        h = np.full(len(sc), model.spec.model_ds[0] / sy)
-        all_b.append(np.stack([x, y, w, h], axis=1))
-        all_s.append(sc)
-        all_w.append(np.stack([np.full(len(sc), lev), rows, cols], axis=1))
-    if not all_b:
-        return np.zeros((0, 4)), np.zeros(0, np.float32), np.zeros((0, 3), np.int64)
-    return np.concatenate(all_b), np.concatenate(all_s), np.concatenate(all_w)
+        bounds = np.searchsorted(mods, np.arange(len(models) + 1))
+        for k in range(len(models)):
+            a, b = bounds[k], bounds[k + 1]
+            if b > a:
+                found[k].append((lev, rows[a:b], cols[a:b], sc[a:b]))
+    out = []
+    for m, hits in zip(models, found, strict=True):
+        if not hits:
+            out.append((np.zeros((0, 4)), np.zeros(0, np.float32), np.zeros((0, 3), np.int64)))
+            continue
+        off_y = (m.spec.model_ds_pad[0] - m.spec.model_ds[0]) / 2
+        off_x = (m.spec.model_ds_pad[1] - m.spec.model_ds[1]) / 2
+        all_b, all_s, all_w = [], [], []
+        for lev, rows, cols, sc in hits:
+            sy, sx = pyr.scaleshw[lev]
+            x = (cols * sh - pyr.pad[1] * sh + off_x) / sx
+            y = (rows * sh - pyr.pad[0] * sh + off_y) / sy
+            w = np.full(len(sc), m.spec.model_ds[1] / sx)
+            h = np.full(len(sc), m.spec.model_ds[0] / sy)
+            all_b.append(np.stack([x, y, w, h], axis=1))
+            all_s.append(sc)
+            all_w.append(np.stack([np.full(len(sc), lev), rows, cols], axis=1))
+        out.append((np.concatenate(all_b), np.concatenate(all_s), np.concatenate(all_w)))
+    return out
 
 
 @dataclass
@@ -217,12 +269,15 @@ class Detector:
         """Detections on a computed pyramid (see :meth:`detect`)."""
         o = self.options
         out: list[Box] = []
+        scans = scan_pyramid_models(pyr, self.models, stride=o.stride, casc_thr=o.casc_thr)
         for label in self.classes:
             boxes, raw, conf_s, which = [], [], [], []
             for k, m in enumerate(self.models):
                 if m.spec.label != label:
                     continue
-                b, s, _ = scan_pyramid(pyr, m, stride=o.stride, casc_thr=o.casc_thr)
+                b, s, where = scans[k]
+                if m.regressor is not None and len(b):
+                    b = clip_boxes(m.regressor.refine(pyr, m.spec, b, where), pyr.image_size)
                 a, c = m.calibration
                 boxes.append(b)
                 raw.append(s)
@@ -234,7 +289,7 @@ class Detector:
             s = np.concatenate(raw)
             p = np.concatenate(conf_s)
             k_idx = np.concatenate(which)
-            if self.prior == "prior" and conf is not None:
+            if self.prior == "prior" and conf is not None and o.gate:
                 g = gate_mask(b, conf, label)
                 b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
             keep = nms(b, p, overlap=o.nms_overlap)[: o.max_detections]

@@ -21,6 +21,7 @@ import numpy as np
 from workbench.acf.boosting import BoostedTrees
 from workbench.acf.detect import Detector, ShapeModel
 from workbench.acf.options import PRIOR_MODES, options_from_dict
+from workbench.acf.regression import BoxRegressor
 from workbench.acf.shapes import ShapeSpec
 from workbench.errors import WorkbenchError
 from workbench.fileio import atomic_write_bytes, atomic_write_text
@@ -52,6 +53,12 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
                        "model_ds": list(m.spec.model_ds), "model_ds_pad": list(m.spec.model_ds_pad),
                        "calibration": list(m.calibration), "n_weak": m.trees.n_weak,
                        "n_pos": m.n_pos, "n_neg": m.n_neg})
+        if m.regressor is not None:  # box regression (optional; older files have none)
+            r = m.regressor
+            arrays[f"m{k}_reg_w"] = np.asarray(r.weights, np.float32)
+            arrays[f"m{k}_reg_b"] = np.asarray(r.bias, np.float64)
+            arrays[f"m{k}_reg_range"] = np.stack([r.lo, r.hi]).astype(np.float64)
+            models[-1]["regressor"] = {"pool": int(r.pool), "n_train": int(r.n_train)}
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "classes": detector.classes,
@@ -117,12 +124,38 @@ def load_detector(path: str | Path | None = None) -> Detector:
             if trees.fids.size and (trees.fids.min() < 0 or trees.fids.max() >= n_feat):
                 raise WorkbenchError(f"model {k} feature indices out of range", path=npz_path)
             models.append(ShapeModel(spec, trees, tuple(m["calibration"]), int(m.get("n_pos", 0)),
-                                     int(m.get("n_neg", 0))))
+                                     int(m.get("n_neg", 0)),
+                                     _load_regressor(m, k, arrays, spec, n_feat,
+                                                     options.channels.shrink, npz_path)))
         return Detector(list(meta["classes"]), models, options, prior,
                         dict(meta.get("metadata", {})))
     except (KeyError, TypeError, ValueError) as e:
         raise WorkbenchError(f"malformed detector file (missing or bad field {e}); re-save the "
                              f"model", path=json_path) from e
+
+
+def _load_regressor(m: dict, k: int, arrays: dict[str, np.ndarray], spec: ShapeSpec,
+                    n_feat: int, shrink: int, npz_path: Path) -> BoxRegressor | None:
+    """The box regressor of model ``k``, or None for files without one."""
+    info = m.get("regressor")
+    if info is None:
+        return None
+    try:
+        w, b, rng = arrays[f"m{k}_reg_w"], arrays[f"m{k}_reg_b"], arrays[f"m{k}_reg_range"]
+    except KeyError as e:
+        raise WorkbenchError(f"model {k} has a box regressor in its metadata but its arrays "
+                             f"are missing ({e}); re-save the model", path=npz_path) from e
+    pool = int(info["pool"])
+    if pool < 1:
+        raise WorkbenchError(f"model {k} box regressor pool must be >= 1, got {pool}",
+                             path=npz_path)
+    mh, mw = spec.model_ds_pad[0] // shrink, spec.model_ds_pad[1] // shrink
+    n_pooled = n_feat // (mh * mw) * (-(-mh // pool)) * (-(-mw // pool))
+    if w.shape != (n_pooled, 4) or b.shape != (4,) or rng.shape != (2, 4):
+        raise WorkbenchError(f"model {k} box regressor arrays have the wrong shape",
+                             path=npz_path)
+    return BoxRegressor(w.astype(np.float32), b.astype(np.float64), rng[0].astype(np.float64),
+                        rng[1].astype(np.float64), pool, int(info.get("n_train", 0)))
 
 
 def _plain(v: Any) -> Any:

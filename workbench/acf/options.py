@@ -120,7 +120,13 @@ class AcfOptions:
         ``shrink``); the toolbox's pedestrian model is 100x41 in 128x64 (0.14).
     n_shapes : int or None
         Aspect-ratio models per class, clustered (k-means on log w/h) from the
-        training boxes; None = 1, 2 or 3 from the spread of the aspects.
+        training boxes; None = 1 to 6 from the spread of the aspects (neighbouring
+        models at most 1.5x apart, :func:`~workbench.acf.shapes.cluster_aspects`).
+    shape_share : float
+        A training box is a positive of every aspect model of its class whose
+        aspect is within this factor of the box's (1.5; the box is reshaped to the
+        model's aspect, same centre and area); 1 = only the nearest model. With
+        finely spaced aspect models each model would otherwise see a few boxes only.
     stride : int
         Window step in pixels (4), a multiple of ``shrink``.
     casc_thr : float
@@ -159,6 +165,15 @@ class AcfOptions:
         Greedy NMS suppression overlap, intersection over the smaller area (0.65).
     max_detections : int
         Maximum boxes returned per class and image after NMS (100).
+    auto_upsample : bool
+        Train and detect with one upsampled octave (``pyramid.n_oct_up`` = 1) when
+        more than 10 % of a class's training boxes are under 0.8x the size of their
+        model window (True): small text plates at 320 x 240 are otherwise never
+        found. Off, or with ``n_oct_up`` already 1, the pyramid options are kept.
+    gate : bool
+        In ``prior`` mode, drop windows where the class cannot be
+        (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps only the
+        confidence channels, to measure what the gating adds.
     """
 
     channels: ChannelOptions = field(default_factory=ChannelOptions)
@@ -167,6 +182,7 @@ class AcfOptions:
     model_ds: tuple[int, int] | None = None
     model_ds_pad_frac: float = 0.15
     n_shapes: int | None = None
+    shape_share: float = 1.5
     stride: int = 4
     casc_thr: float = -1.0
     casc_cal: float = 0.005
@@ -184,6 +200,8 @@ class AcfOptions:
     min_box_px: float = 8.0
     nms_overlap: float = 0.65
     max_detections: int = 100
+    auto_upsample: bool = True
+    gate: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -199,6 +217,7 @@ class AcfOptions:
                "object_training_size must be >= 8 pixels", self.object_training_size)
         _check(self.n_shapes is None or 1 <= self.n_shapes <= 8, "n_shapes must be in 1..8",
                self.n_shapes)
+        _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
         _check(self.tree_depth == 2, "tree_depth must be 2 (depth-2 trees)", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit
 
 from workbench.acf.channels import channel_types, compute_channels, conv_tri
 from workbench.acf.options import ChannelOptions, PyramidOptions
@@ -157,7 +158,12 @@ def chns_pyramid(
         exact_idx = exact_idx[exact_idx < n]
     exact = np.zeros(n, bool)
     exact[exact_idx] = True
-    data: list[np.ndarray | None] = [None] * n
+    # channels are handled in chunks of up to 3 of one padding kind, (h, w, 3) for OpenCV:
+    # 4-5 calls per level instead of one per channel; per channel the arithmetic is that
+    # of a single-channel call (tested; where OpenCV's rounding depends on the number of
+    # channels, see _generic_area, the resampling stays channel by channel)
+    chunks = _chunks(types)
+    src: dict[int, list[np.ndarray]] = {}
     for i in exact_idx:
         hs, ws = (int(round(scaleshw[i, 0] * h)), int(round(scaleshw[i, 1] * w)))
         im_s = image if (hs, ws) == (h, w) else cv2.resize(
@@ -167,49 +173,87 @@ def chns_pyramid(
             ex_s = np.asarray(extra, np.float32)
             if (hs, ws) != (h, w):
                 ex_s = cv2.resize(ex_s, (ws, hs), interpolation=cv2.INTER_LINEAR)
-        data[i] = compute_channels(im_s, options=copts, extra=ex_s)
+        chw = compute_channels(im_s, options=copts, extra=ex_s)
+        src[int(i)] = [np.ascontiguousarray(chw[a:b].transpose(1, 2, 0)) for a, b, _ in chunks]
+    pad_c = (int(np.ceil(pad[0] / shrink)), int(np.ceil(pad[1] / shrink)))
+    py, px = pad_c
+    n_c = len(types)
+    out = []
     for i in range(n):
         if exact[i]:
-            continue
-        ref = exact_idx[np.argmin(np.abs(exact_idx - i))]
-        src = data[ref]
-        assert src is not None
-        ch = int(round(scaleshw[i, 0] * h)) // shrink
-        cw = int(round(scaleshw[i, 1] * w)) // shrink
-        ratio = (scales[i] / scales[ref]) ** (-lam)
-        data[i] = _resize_chw(src, (ch, cw)) * ratio.astype(np.float32)[:, None, None]
-    pad_c = (int(np.ceil(pad[0] / shrink)), int(np.ceil(pad[1] / shrink)))
-    out = []
-    for d in data:
-        assert d is not None
-        if popts.smooth > 0:
-            d = conv_tri(np.ascontiguousarray(d.transpose(1, 2, 0)), popts.smooth)
-            d = d.reshape(d.shape[0], d.shape[1], -1).transpose(2, 0, 1)
-        out.append(_pad(d, pad_c, types))
+            parts = src[int(i)]
+        else:
+            ref = int(exact_idx[np.argmin(np.abs(exact_idx - i))])
+            ch = int(round(scaleshw[i, 0] * h)) // shrink
+            cw = int(round(scaleshw[i, 1] * w)) // shrink
+            ratio = ((scales[i] / scales[ref]) ** (-lam)).astype(np.float32)
+            interp = cv2.INTER_AREA if ch < src[ref][0].shape[0] else cv2.INTER_LINEAR
+            parts = []
+            for (a, b, _), part in zip(chunks, src[ref], strict=True):
+                if _generic_area(part.shape[:2], (ch, cw)):
+                    r = cv2.resize(part, (cw, ch), interpolation=interp).reshape(ch, cw, b - a)
+                else:  # OpenCV's linear and integer-factor paths depend on the channels
+                    r = np.stack([cv2.resize(np.ascontiguousarray(part[:, :, k]), (cw, ch),
+                                             interpolation=interp) for k in range(b - a)], 2)
+                parts.append(r * ratio[a:b])
+        hh, ww = parts[0].shape[:2]
+        d = np.empty((n_c, hh + 2 * py, ww + 2 * px), np.float32)
+        for (a, b, replicate), part in zip(chunks, parts, strict=True):
+            if popts.smooth > 0:
+                part = conv_tri(part, popts.smooth).reshape(hh, ww, b - a)
+            _place_padded(np.ascontiguousarray(part), d, a, py, px, replicate)
+        out.append(d)
     return Pyramid(out, scales, scaleshw, exact, pad_c, shrink, (h, w))
 
 
-def _resize_chw(d: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Resample (C, h, w) channels to (C, size[0], size[1]) (area when shrinking)."""
-    ch, cw = size
-    interp = cv2.INTER_AREA if ch < d.shape[1] else cv2.INTER_LINEAR
-    out = np.empty((d.shape[0], ch, cw), np.float32)
-    for k in range(d.shape[0]):
-        out[k] = cv2.resize(d[k], (cw, ch), interpolation=interp)
-    return out
+@njit(cache=True, nogil=True)
+def _place_padded(part, d, a, py, px, replicate):  # pragma: no cover - compiled
+    """Write (h, w, k) channels into ``d[a:a + k]`` (C, h + 2 py, w + 2 px), padded.
+
+    ``replicate``: the border repeats the edge values (``BORDER_REPLICATE``),
+    else zeros.
+    """
+    hh, ww, k = part.shape
+    for c in range(k):
+        for y in range(hh + 2 * py):
+            sy = min(max(y - py, 0), hh - 1)
+            inside_y = py <= y < py + hh
+            for x in range(ww + 2 * px):
+                sx = min(max(x - px, 0), ww - 1)
+                if replicate or (inside_y and px <= x < px + ww):
+                    d[a + c, y, x] = part[sy, sx, c]
+                else:
+                    d[a + c, y, x] = 0.0
 
 
-def _pad(d: np.ndarray, pad_c: tuple[int, int], types: np.ndarray) -> np.ndarray:
-    py, px = pad_c
-    if py == 0 and px == 0:
-        return np.ascontiguousarray(d, np.float32)
-    c, hh, ww = d.shape
-    out = np.zeros((c, hh + 2 * py, ww + 2 * px), np.float32)
-    for k in range(c):
-        if types[k] in (0, 3):
-            out[k] = cv2.copyMakeBorder(d[k], py, py, px, px, cv2.BORDER_REPLICATE)
-        else:
-            out[k, py:py + hh, px:px + ww] = d[k]
+def _generic_area(src_hw: tuple[int, ...], dst_hw: tuple[int, int]) -> bool:
+    """True when OpenCV's INTER_AREA takes its generic path (per-channel arithmetic).
+
+    That is a strict shrink in both directions by a non-integer factor in at least
+    one: an integer factor in both takes the "area fast" path and any enlargement
+    the linear one, whose rounding depends on the number of channels.
+    """
+    (sh, sw), (dh, dw) = src_hw, dst_hw
+    if dh >= sh or dw >= sw:
+        return False
+    return not (sh % dh == 0 and sw % dw == 0)
+
+
+def _chunks(types: np.ndarray) -> list[tuple[int, int, bool]]:
+    """Runs of at most 3 channels of one type: (start, stop, replicate padding).
+
+    Colour and prior channels (types 0, 3) are padded by replication, gradient
+    channels (types 1, 2) by zeros; magnitude and orientations share runs.
+    """
+    kind = np.where(np.isin(types, (1, 2)), 1, types)
+    out = []
+    a = 0
+    while a < len(types):
+        b = a + 1
+        while b < len(types) and b - a < 3 and kind[b] == kind[a]:
+            b += 1
+        out.append((a, b, bool(kind[a] != 1)))
+        a = b
     return out
 
 

@@ -2,8 +2,9 @@
 
 Real doors span w/h from about 0.1 to 0.8; one window shape caps recall near
 0.8 at IoU 0.5 (a 0.4 window on a 0.15 door has IoU 0.375). Each class gets
-1 to 3 models whose aspects are the k-means centres of ``log(w / h)``; every
-model has the same area (``object_training_size`` squared).
+1 to 6 models whose aspects are the k-means centres of ``log(w / h)``, as many
+as needed for neighbouring centres to be at most 1.5x apart; every model has
+the same area (``object_training_size`` squared).
 """
 
 from __future__ import annotations
@@ -36,15 +37,20 @@ class ShapeSpec:
 
 
 def cluster_aspects(
-    aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 20
+    aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 8,
+    max_shapes: int = 6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """k-means (Lloyd, quantile start) on ``log(aspect)``.
 
     Parameters
     ----------
     aspects : (n,) ndarray, w / h of the training boxes
-    n_shapes : number of clusters; None = 1 when the 10-90 % spread of the aspects is
-        under 1.6x, 2 under 3x, else 3; never more than ``n / min_per_shape``
+    n_shapes : number of clusters; None = enough clusters that neighbouring centres
+        differ by at most 1.5x over the 2-98 % range of the aspects (a window whose
+        aspect is off by 1.5 / 2 = 1.22x from a centred box still has IoU 0.82, while
+        one model over doors of w/h 0.1-0.8 caps IoU far below 0.5), at most
+        ``max_shapes``; never more than ``n / min_per_shape``
+    max_shapes : cap of the automatic number of clusters (6)
 
     Returns
     -------
@@ -54,17 +60,19 @@ def cluster_aspects(
     Examples
     --------
     >>> aspects = np.array([0.2, 0.21, 0.19, 0.2, 0.6, 0.62, 0.6, 0.58] * 5)
-    >>> c, a = cluster_aspects(aspects)
+    >>> c, a = cluster_aspects(aspects, n_shapes=2)
     >>> np.round(c, 2).tolist(), a[:8].tolist()
     ([0.2, 0.6], [0, 0, 0, 0, 1, 1, 1, 1])
+    >>> len(cluster_aspects(aspects)[0])  # 0.2 to 0.6 is 3x: three models 1.44x apart
+    3
     """
     la = np.log(np.asarray(aspects, float))
     n = len(la)
     if n == 0:
         raise WorkbenchError("cluster_aspects needs at least one box")
     if n_shapes is None:
-        spread = float(np.exp(np.percentile(la, 90) - np.percentile(la, 10)))
-        n_shapes = 1 if spread < 1.6 else (2 if spread < 3.0 else 3)
+        spread = float(np.percentile(la, 98) - np.percentile(la, 2))
+        n_shapes = int(np.clip(np.ceil(spread / np.log(1.5) - 1e-9), 1, max_shapes))
     k = int(max(1, min(n_shapes, n // max(min_per_shape, 1), len(np.unique(la)))))
     centres = np.quantile(la, (np.arange(k) + 0.5) / k)
     for _ in range(50):

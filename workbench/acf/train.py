@@ -138,6 +138,42 @@ def crop_window(
     return np.ascontiguousarray(chns, np.float32).ravel()
 
 
+def _share_shapes(specs: list[ShapeSpec], wh: np.ndarray, share: float) -> list[np.ndarray]:
+    """Aspect models each box trains: its nearest one and all within ``share`` x its aspect.
+
+    Examples
+    --------
+    >>> from workbench.acf.shapes import ShapeSpec
+    >>> sp = [ShapeSpec("door", a, (40, 20), (48, 24)) for a in (0.2, 0.3, 0.6)]
+    >>> [k.tolist() for k in _share_shapes(sp, np.array([[25.0, 100.0], [90.0, 100.0]]), 1.5)]
+    [[0, 1], [2]]
+    """
+    nearest = assign_shapes(specs, wh)
+    wh = np.asarray(wh, float).reshape(-1, 2)
+    off = np.abs(np.log(wh[:, 0] / wh[:, 1])[:, None] - np.log([s.aspect for s in specs]))
+    within = off <= np.log(max(share, 1.0)) + 1e-9
+    within[np.arange(len(wh)), nearest] = True
+    return [np.flatnonzero(row) for row in within]
+
+
+def _small_fraction(specs: list[ShapeSpec], gts: list[_Gt], classes: Sequence[str]) -> float:
+    """Largest fraction, over the classes, of positives under 0.8x their model's size.
+
+    A box is small when ``sqrt(w h)`` is under 0.8 ``sqrt`` of its nearest aspect
+    model's area: at scale 1 (no upsampling) its window is larger than the object.
+    """
+    worst = 0.0
+    for c in classes:
+        wh = np.concatenate([g.pos[c][:, 2:] for g in gts]).reshape(-1, 2)
+        mine = [sp for sp in specs if sp.label == c]
+        if len(wh) == 0 or not mine:
+            continue
+        k = assign_shapes(mine, wh)
+        side = np.array([np.sqrt(sp.model_ds[0] * sp.model_ds[1]) for sp in mine])[k]
+        worst = max(worst, float(np.mean(np.sqrt(wh[:, 0] * wh[:, 1]) < 0.8 * side)))
+    return worst
+
+
 def _jittered(box: np.ndarray, amount: float, r: np.random.Generator) -> np.ndarray:
     """The box shifted by up to ``amount`` of its size and scaled by up to ``1 +- amount``."""
     x, y, w, h = box
@@ -274,6 +310,7 @@ def train_detector(
     negatives: Dataset | None = None,
     n_jobs: int = 2,
     layouts: str = "recover",
+    box_regression: bool | Any = True,
 ) -> Detector:
     """Train a multi-class, multi-aspect ACF detector.
 
@@ -303,6 +340,9 @@ def train_detector(
         :meth:`Detector.detect` does when no layout is given, so training and
         test images see the same kind of layout; ``annotation`` uses the
         annotated layouts when present (then pass ``layout=`` to ``detect``).
+    box_regression : bool or RegressionOptions
+        Fit a box regressor per aspect model after the last stage
+        (:mod:`workbench.acf.regression`; True = default options, False = none).
 
     Returns
     -------
@@ -346,6 +386,11 @@ def train_detector(
                            model_ds=opts.model_ds, pad_frac=opts.model_ds_pad_frac,
                            n_shapes=1 if opts.model_ds is not None else opts.n_shapes)
         specs.extend(s)
+    small = _small_fraction(specs, gts, classes)
+    if opts.auto_upsample and opts.pyramid.n_oct_up == 0 and small > 0.1:
+        # objects under the smallest window are found only on an upsampled octave
+        # (the toolbox's nOctUp): without it the recall is capped at 1 - small
+        opts = replace(opts, pyramid=replace(opts.pyramid, n_oct_up=1))
     images = _Images(dataset, prior, n_jobs, layouts=layouts)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:
@@ -369,17 +414,18 @@ def train_detector(
             if len(bx) == 0:
                 continue
             idx = [k for k, s in enumerate(specs) if s.label == c]
-            which = assign_shapes([specs[k] for k in idx], bx[:, 2:])
-            for b, j in zip(bx, which, strict=True):
-                k = idx[int(j)]
-                out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts)))
-                if opts.flip:
-                    out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
-                                               flip=True)))
-                for _ in range(opts.n_jitter):
-                    out.append((k, crop_window(img, _jittered(b, opts.jitter, r), specs[k],
-                                               extra=ex, options=opts,
-                                               flip=bool(opts.flip and r.random() < 0.5))))
+            for b, ks in zip(bx, _share_shapes([specs[k] for k in idx], bx[:, 2:],
+                                               opts.shape_share), strict=True):
+                for j in ks:
+                    k = idx[int(j)]
+                    out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts)))
+                    if opts.flip:
+                        out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
+                                                   flip=True)))
+                    for _ in range(opts.n_jitter):
+                        out.append((k, crop_window(img, _jittered(b, opts.jitter, r),
+                                                   specs[k], extra=ex, options=opts,
+                                                   flip=bool(opts.flip and r.random() < 0.5))))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):
@@ -435,6 +481,13 @@ def train_detector(
         sn = trees.scores(x_neg[k])
         models.append(replace(m, trees=trees, calibration=_calibrate(sp, sn)))
     detector = replace(detector, models=models)
+    # ---- box regression (workbench.acf.regression), on the final model's pyramid windows
+    if box_regression is not False and box_regression is not None:
+        from workbench.acf.regression import RegressionOptions, fit_detector_regressors
+
+        reg_opts = box_regression if isinstance(box_regression, RegressionOptions) else None
+        detector = fit_detector_regressors(detector, images, gts, with_pos, options=reg_opts,
+                                           rng=gen)
     detector.metadata.update({
         "training_data": [dataset.name] + ([negatives.name] if negatives is not None else []),
         "n_images": len(dataset),
@@ -444,6 +497,7 @@ def train_detector(
         "train_seconds": round(time.perf_counter() - t_start, 1),
         "rng": rng if isinstance(rng, int) else None,
         "layouts": layouts if prior != "raw" else None,
+        "small_positive_fraction": round(small, 4),
     })
     return detector
 

@@ -38,6 +38,11 @@ class Quantizer:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Quantise ``x (n, F)`` to ``(F, n)`` uint8 (feature-major for the histograms)."""
+        x = np.asarray(x)
+        if (x.ndim == 2 and x.dtype == np.float32 and self.x_min.dtype == np.float32
+                and self.x_step.dtype == np.float32 and self.n_bins <= 256):
+            # one compiled pass, same float32 arithmetic as below (equal bytes)
+            return _quantize_t(x, self.x_min, self.x_step, self.n_bins)
         q = np.floor((x - self.x_min) / self.x_step)
         q = np.clip(q, 0, self.n_bins - 1).astype(np.uint8)
         return np.ascontiguousarray(q.T)
@@ -45,6 +50,23 @@ class Quantizer:
     def threshold(self, fid: int, t: int) -> float:
         """Raw threshold equivalent to ``bin <= t`` going left (``x < thr``)."""
         return float(self.x_min[fid] + self.x_step[fid] * (t + 1))
+
+
+@njit(cache=True, nogil=True)
+def _quantize_t(x, x_min, x_step, n_bins):  # pragma: no cover - compiled
+    """``clip(floor((x - x_min) / x_step), 0, n_bins - 1)`` of (n, F) float32 -> (F, n) uint8."""
+    n, n_f = x.shape
+    out = np.empty((n_f, n), np.uint8)
+    top = np.float32(n_bins - 1)
+    for i in range(n):
+        for f in range(n_f):
+            q = np.floor((x[i, f] - x_min[f]) / x_step[f])
+            if q < 0:
+                q = np.float32(0)
+            elif q > top:
+                q = top
+            out[f, i] = np.uint8(q)
+    return out
 
 
 def fit_quantizer(x: np.ndarray, n_bins: int = 256) -> Quantizer:
@@ -64,18 +86,45 @@ def fit_quantizer(x: np.ndarray, n_bins: int = 256) -> Quantizer:
 
 @njit(cache=True, nogil=True)
 def _histograms(xt, w, y, idx, fids, n_bins):  # pragma: no cover - compiled
+    """Weighted positive and negative histograms of features ``fids`` over samples ``idx``.
+
+    Four features share one pass over the samples (four independent chains of
+    additions, the sample's weight and label read once); each bin still sums its
+    samples in index order, so the histograms are the same bit for bit.
+    """
     k = fids.shape[0]
     hp = np.zeros((k, n_bins), np.float64)
     hn = np.zeros((k, n_bins), np.float64)
-    for j in range(k):
-        f = fids[j]
-        for ii in range(idx.shape[0]):
+    m = idx.shape[0]
+    j = 0
+    while j + 4 <= k:
+        r0 = xt[fids[j]]
+        r1 = xt[fids[j + 1]]
+        r2 = xt[fids[j + 2]]
+        r3 = xt[fids[j + 3]]
+        for ii in range(m):
+            i = idx[ii]
+            wi = w[i]
+            if y[i]:
+                hp[j, r0[i]] += wi
+                hp[j + 1, r1[i]] += wi
+                hp[j + 2, r2[i]] += wi
+                hp[j + 3, r3[i]] += wi
+            else:
+                hn[j, r0[i]] += wi
+                hn[j + 1, r1[i]] += wi
+                hn[j + 2, r2[i]] += wi
+                hn[j + 3, r3[i]] += wi
+        j += 4
+    for jj in range(j, k):
+        f = fids[jj]
+        for ii in range(m):
             i = idx[ii]
             b = xt[f, i]
             if y[i]:
-                hp[j, b] += w[i]
+                hp[jj, b] += w[i]
             else:
-                hn[j, b] += w[i]
+                hn[jj, b] += w[i]
     return hp, hn
 
 

@@ -31,8 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--world", default="house",
                    help="built-in world (house, corridor-loop, turtlebot3-world) or a floor "
                         "plan .json file (default: house)")
-    p.add_argument("--task", default="explore", choices=("explore", "goto", "wander"),
-                   help="explore frontiers, go to --goal, or wander reactively")
+    p.add_argument("--task", default="explore", choices=("explore", "goto", "wander", "patrol"),
+                   help="explore frontiers, go to --goal, wander reactively, or patrol a route "
+                        "(--goal 'x,y; x,y; ...', default: the world's route; 2 laps)")
     p.add_argument("--goal", default=None,
                    help="for goto: 'x,y' in map metres or a plate text, e.g. "
                         "\"the door with plate 'Room 3'\" (needs --camera-hz)")

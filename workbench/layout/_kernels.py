@@ -129,9 +129,19 @@ def support_terms_kernel(mid, sd, vp, lengths, thr):  # pragma: no cover - jitte
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _find_root(forest, n):  # pragma: no cover - jitted
+    """Root of ``n`` with path halving.
+
+    Every pointer goes to a smaller index (a join keeps the smaller root), so
+    pointing a node at its grandparent keeps that invariant and changes no root:
+    the merges, and the label maps, are those of scikit-image's loop (which does
+    not compress here); only the walks get shorter.
+    """
     root = n
     while forest[root] < root:
-        root = forest[root]
+        parent = forest[root]
+        grand = forest[parent]
+        forest[root] = grand
+        root = grand if grand < parent else parent
     return root
 
 
@@ -203,4 +213,21 @@ def region_sums_kernel(lab, pix, r):  # pragma: no cover - jitted
         g = lab[i]
         for j in range(f_n):
             out[g, j] += np.float64(pix[i, j])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def argmax_last_kernel(a):  # pragma: no cover - jitted
+    """``a.argmax(-1)`` of an (H, W, K) array as uint8 (first maximum wins, as NumPy)."""
+    h, w, k_n = a.shape
+    out = np.empty((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            best = a[i, j, 0]
+            k_best = 0
+            for k in range(1, k_n):
+                if a[i, j, k] > best:
+                    best = a[i, j, k]
+                    k_best = k
+            out[i, j] = k_best
     return out

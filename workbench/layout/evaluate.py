@@ -43,6 +43,7 @@ class LayoutEvaluation:
     per_image: list = field(default_factory=list)
     folds: int = 0
     seconds: float = 0.0
+    hedau_pixel_error_single_pass: float | None = None
 
 
 @dataclass
@@ -75,16 +76,28 @@ def layout_samples(ds) -> Iterator[tuple[str, np.ndarray, np.ndarray, np.ndarray
         yield a.file_name, ds.image(i), np.asarray(fields), np.asarray(labels)
 
 
-def _score_one(name: str, label_map: np.ndarray, fields: np.ndarray, found: bool) -> dict:
+def _score_one(name: str, label_map: np.ndarray, fields: np.ndarray, found: bool,
+               result=None) -> dict:
     h, w = fields.shape
     gt_corners = corners_from_face_map(fields)
     pred_corners = corners_from_face_map(label_map) if found else np.zeros((0, 2))
-    return {
+    row = {
         "image": name, "found": bool(found),
         "hedau_pixel_error": hedau_pixel_error(label_map, fields).error,
         "lsun_pixel_error": lsun_pixel_error(label_map, fields).error,
         "corner_error": corner_error(pred_corners, gt_corners, w, h).error,
     }
+    # the same image's first-pass box (before re-estimation), for the on/off comparison
+    row["hedau_pixel_error_single_pass"] = row["hedau_pixel_error"]
+    if result is not None and result.found and result.first_pass is not None:
+        from workbench.layout.candidates import label_grid
+
+        yy, xx = np.mgrid[0:h, 0:w]
+        lm = label_grid(result.vp_image, result.first_pass[None],
+                        np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
+        row["hedau_pixel_error_single_pass"] = hedau_pixel_error(lm.reshape(h, w),
+                                                                 fields).error
+    return row
 
 
 def _summary(rows: list, folds: int, seconds: float) -> LayoutEvaluation:
@@ -94,7 +107,9 @@ def _summary(rows: list, folds: int, seconds: float) -> LayoutEvaluation:
         float(np.mean([r["hedau_pixel_error"] for r in rows])),
         float(np.mean([r["lsun_pixel_error"] for r in rows])),
         float(np.mean([r["corner_error"] for r in rows])),
-        len(rows), sum(not r["found"] for r in rows), rows, folds, seconds)
+        len(rows), sum(not r["found"] for r in rows), rows, folds, seconds,
+        float(np.mean([r.get("hedau_pixel_error_single_pass", r["hedau_pixel_error"])
+                       for r in rows])))
 
 
 def evaluate_layout(samples, model: LayoutModel, *, log: Callable[[str], None] | None = None
@@ -104,7 +119,7 @@ def evaluate_layout(samples, model: LayoutModel, *, log: Callable[[str], None] |
     rows = []
     for name, image, fields, _ in samples:
         r = recover(image, model=model)
-        rows.append(_score_one(name, r.label_map, fields, r.found))
+        rows.append(_score_one(name, r.label_map, fields, r.found, r))
         if log:
             log(f"{name}: hedau pixel error {rows[-1]['hedau_pixel_error']:.3f}")
     return _summary(rows, 0, time.perf_counter() - t)
@@ -162,7 +177,7 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         for i in range(k, len(samples), folds):
             name, image, fields, _ = samples[i]
             r = recover(image, model=model)
-            rows[i] = _score_one(name, r.label_map, fields, r.found)
+            rows[i] = _score_one(name, r.label_map, fields, r.found, r)
             rows[i]["fold"] = k
         done = [r for r in rows if r is not None]
         log(f"fold {k + 1}/{folds}: running hedau pixel error "

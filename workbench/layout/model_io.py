@@ -44,12 +44,20 @@ class LayoutModel:
         The options the model was trained with (and is used with by default).
     meta : dict
         Provenance: data specs, counts, command, training figures.
+    surface2 : BoostedTrees or None
+        Re-estimation trees over the region features plus the share of the
+        region in each face of the first-pass box (Hedau et al. 2009, sec. 4);
+        None for single-pass models.
+    scorer2 : ScorerFit or None
+        Candidate scorer over the re-estimated confidences.
     """
 
     surface: BoostedTrees
     scorer: ScorerFit
     options: LayoutOptions = field(default_factory=LayoutOptions)
     meta: dict[str, Any] = field(default_factory=dict)
+    surface2: BoostedTrees | None = None
+    scorer2: ScorerFit | None = None
 
 
 def _json_path(path: Path) -> Path:
@@ -63,7 +71,13 @@ def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
         raise WorkbenchError("a layout model file must end in .npz", path=p)
     arrays = model.surface.to_arrays("surface_")
     arrays.update(scorer_weights=model.scorer.weights, scorer_mean=model.scorer.mean,
-                  scorer_std=model.scorer.std)
+                  scorer_std=model.scorer.std,
+                  scorer_feature_set=np.array(model.scorer.feature_set, np.int64))
+    if model.surface2 is not None and model.scorer2 is not None:
+        arrays.update(model.surface2.to_arrays("surface2_"))
+        arrays.update(scorer2_weights=model.scorer2.weights, scorer2_mean=model.scorer2.mean,
+                      scorer2_std=model.scorer2.std,
+                      scorer2_feature_set=np.array(model.scorer2.feature_set, np.int64))
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -121,10 +135,18 @@ def load_model(path: str | PathLike[str] | None = None) -> LayoutModel:
         with np.load(p, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
         surface = BoostedTrees.from_arrays(arrays, "surface_")
-        scorer = ScorerFit(arrays["scorer_weights"], arrays["scorer_mean"], arrays["scorer_std"],
-                           [])
+        scorer, scorer2, surface2 = _scorer(arrays, "scorer_"), None, None
+        if "scorer2_weights" in arrays:
+            surface2 = BoostedTrees.from_arrays(arrays, "surface2_")
+            scorer2 = _scorer(arrays, "scorer2_")
     except (KeyError, ValueError, OSError) as e:
         raise WorkbenchError(f"corrupt layout model ({e}); retrain with `workbench "
                              "train-layout`", path=p) from e
     options = options_from_dict(meta.get("options", {}))
-    return LayoutModel(surface, scorer, options, meta)
+    return LayoutModel(surface, scorer, options, meta, surface2, scorer2)
+
+
+def _scorer(arrays: dict, prefix: str) -> ScorerFit:
+    fs = int(arrays[prefix + "feature_set"]) if prefix + "feature_set" in arrays else 0
+    return ScorerFit(arrays[prefix + "weights"], arrays[prefix + "mean"], arrays[prefix + "std"],
+                     [], fs)

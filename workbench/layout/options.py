@@ -37,6 +37,10 @@ class LayoutOptions:
         Rounds of local search over the best candidate's four rays. Default 2.
     top_k : int
         Ranked candidates kept in the result. Default 25.
+    reestimate : bool
+        Run Hedau's re-estimation pass when the model has one (surface labels
+        recomputed with the first box's faces as region features, then the best
+        ``scoring.n_fine`` candidates re-scored). Default True.
     """
 
     lines: LineOptions = field(default_factory=LineOptions)
@@ -48,6 +52,7 @@ class LayoutOptions:
     max_side_px: int = 4000
     refine_rounds: int = 2
     top_k: int = 25
+    reestimate: bool = True
 
 
 def _build(cls, d: dict[str, Any], where: str):

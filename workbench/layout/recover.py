@@ -19,7 +19,9 @@ import numpy as np
 from workbench.annotation import FACE_CODES, FACES
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
+from workbench.layout._kernels import argmax_last_kernel
 from workbench.layout.candidates import (
+    Candidates,
     _corners,
     box_lines,
     candidate_features_fast,
@@ -32,6 +34,7 @@ from workbench.layout.model_io import LayoutModel, load_model
 from workbench.layout.options import LayoutOptions
 from workbench.layout.scoring import (
     BOUNDARY_CHANNELS,
+    ScorerFit,
     grid_channels,
     grid_points,
     resize_channels,
@@ -44,7 +47,8 @@ from workbench.layout.surface import (
 )
 from workbench.layout.vanishing import VanishingPoints, estimate_vanishing_points
 
-__all__ = ["RoomLayout", "RankedCandidate", "recover", "surface_confidences"]
+__all__ = ["RoomLayout", "RankedCandidate", "recover", "surface_confidences", "rank_candidates",
+           "layout_region_features", "box_label_map_small", "reestimated_confidences"]
 
 
 @dataclass
@@ -109,6 +113,9 @@ class RoomLayout:
         Result pixels per input pixel (< 1 when a huge input was downscaled).
     timings : dict of str -> float
         Seconds per stage.
+    first_pass : (4,) ndarray or None
+        Ray offsets of the best box before the re-estimation pass (None when the
+        pass did not run); compare it with ``best.params``.
     """
 
     found: bool
@@ -127,6 +134,7 @@ class RoomLayout:
     membership: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     image_scale: float = 1.0
     timings: dict = field(default_factory=dict)
+    first_pass: np.ndarray | None = None
 
     @property
     def best(self) -> RankedCandidate | None:
@@ -151,7 +159,7 @@ def surface_confidences(ctx: SurfaceContext, model: LayoutModel,
     return pixel_confidences(ctx, probas)
 
 
-def _score(vp_image, params, xy, channels, model, opts_grid, boundary_scale=1.0):
+def _score(vp_image, params, xy, channels, scorer, opts_grid, boundary_scale=1.0):
     out = np.empty(len(params))
     shape = (opts_grid.grid_h, opts_grid.grid_w)
     nb = len(BOUNDARY_CHANNELS)
@@ -160,13 +168,13 @@ def _score(vp_image, params, xy, channels, model, opts_grid, boundary_scale=1.0)
                                         shape)
         if boundary_scale != 1.0:
             feats[:, -nb:] *= boundary_scale
-        out[i:i + opts_grid.chunk] = model.scorer.score(feats)
+        out[i:i + opts_grid.chunk] = scorer.score(feats)
     return out
 
 
-def _refine(vp_image, best, steps, xy, channels, model, rounds, opts_grid):
+def _refine(vp_image, best, steps, xy, channels, scorer, rounds, opts_grid):
     p = best.copy()
-    s_best = _score(vp_image, p[None], xy, channels, model, opts_grid)[0]
+    s_best = _score(vp_image, p[None], xy, channels, scorer, opts_grid)[0]
     step = steps.copy()
     for _ in range(rounds):
         for _ in range(4):
@@ -180,13 +188,133 @@ def _refine(vp_image, best, steps, xy, channels, model, rounds, opts_grid):
             if not trials:
                 break
             trials = np.array(trials)
-            s = _score(vp_image, trials, xy, channels, model, opts_grid)
+            s = _score(vp_image, trials, xy, channels, scorer, opts_grid)
             k = int(np.argmax(s))
             if s[k] <= s_best:
                 break
             p, s_best = trials[k], s[k]
         step = step / 2.0
     return p, s_best
+
+
+@dataclass
+class _Ranked:
+    cands: Candidates
+    scores: np.ndarray
+    order: np.ndarray
+    refined: np.ndarray
+    refined_score: float
+    region_x: list | None = None
+
+
+def rank_candidates(vp_image: np.ndarray, width: int, height: int, conf_small: np.ndarray,
+                    line_maps: np.ndarray, scorer: ScorerFit, opts: LayoutOptions, *,
+                    subset: np.ndarray | None = None, start: np.ndarray | None = None,
+                    cands: Candidates | None = None) -> _Ranked:
+    """Score the box candidates (coarse to fine) and refine the best by local search.
+
+    ``subset`` re-scores only those candidate indices on the fine grid (the
+    others get ``-inf``); ``start`` is an extra box (e.g. the previous pass's
+    refined one) that competes with the best candidate as the refinement seed.
+    """
+    if cands is None:
+        cands = generate_candidates(vp_image, width, height, options=opts.candidates)
+    xy = grid_points(width, height, opts.scoring)
+    channels = grid_channels(conf_small, line_maps, opts.scoring)
+    cf = max(1, int(opts.scoring.coarse_factor))
+    scores = np.full(len(cands), -np.inf)
+    if subset is not None:
+        scores[subset] = _score(vp_image, cands.params[subset], xy, channels, scorer,
+                                opts.scoring)
+    elif cf > 1 and len(cands) > opts.scoring.n_fine:
+        coarse = replace(opts.scoring, grid_w=max(4, opts.scoring.grid_w // cf),
+                         grid_h=max(4, opts.scoring.grid_h // cf))
+        s_coarse = _score(vp_image, cands.params, grid_points(width, height, coarse),
+                          grid_channels(conf_small, line_maps, coarse), scorer, coarse,
+                          boundary_scale=1.0 / cf)
+        keep = np.argsort(-s_coarse, kind="stable")[: opts.scoring.n_fine]
+        scores[keep] = _score(vp_image, cands.params[keep], xy, channels, scorer, opts.scoring)
+    else:
+        scores = _score(vp_image, cands.params, xy, channels, scorer, opts.scoring)
+    order = np.argsort(-scores, kind="stable")
+    best = cands.params[order[0]]
+    if start is not None:
+        s_start = _score(vp_image, np.asarray(start, float)[None], xy, channels, scorer,
+                         opts.scoring)[0]
+        if s_start > scores[order[0]]:
+            best = np.asarray(start, float)
+    span = np.ptp(cands.params, axis=0) / (opts.candidates.n_rays + 2)
+    refined, s_ref = _refine(vp_image, best, np.maximum(span, 1.0), xy, channels, scorer,
+                             opts.refine_rounds, opts.scoring)
+    return _Ranked(cands, scores, order, refined, float(s_ref))
+
+
+def box_label_map_small(ctx: SurfaceContext, vp_image: np.ndarray, params: np.ndarray
+                        ) -> np.ndarray:
+    """(h, w) face codes of one box at the working resolution of ``ctx`` (pixel centres)."""
+    h, w = ctx.segmentations[0].shape
+    xs = (np.arange(w) + 0.5) / ctx.scale - 0.5
+    ys = (np.arange(h) + 0.5) / ctx.scale - 0.5
+    gx, gy = np.meshgrid(xs, ys)
+    return label_grid(vp_image, np.asarray(params, float)[None],
+                      np.column_stack([gx.ravel(), gy.ravel()]))[0].reshape(h, w)
+
+
+def layout_region_features(seg: np.ndarray, box_labels: np.ndarray) -> np.ndarray:
+    """Share of each region lying in each face of one box (Hedau's re-estimation cue).
+
+    Parameters
+    ----------
+    seg : (h, w) int ndarray
+        Region map (0..R-1) at the working resolution.
+    box_labels : (h, w) uint8 ndarray
+        Face codes 1..5 of the box at the same resolution
+        (:func:`box_label_map_small`).
+
+    Returns
+    -------
+    (R, 5) float64 ndarray
+        Fractions of the region's pixels in floor, left, middle, right, ceiling
+        (rows sum to 1).
+
+    Examples
+    --------
+    >>> seg = np.array([[0, 0, 1, 1]])
+    >>> layout_region_features(seg, np.array([[1, 3, 3, 3]], np.uint8)).tolist()
+    [[0.5, 0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0]]
+    """
+    r = int(seg.max()) + 1
+    lab = np.asarray(box_labels).ravel().astype(np.int64)
+    counts = np.bincount(seg.ravel() * 6 + lab, minlength=r * 6).reshape(r, 6)[:, 1:]
+    return counts / np.maximum(counts.sum(1, keepdims=True), 1)
+
+
+def reestimated_confidences(ctx: SurfaceContext, model: LayoutModel, vp_image: np.ndarray,
+                            params: np.ndarray, region_x: list) -> np.ndarray:
+    """(h, w, 6) surface confidences of the re-estimation trees given the first box.
+
+    Parameters
+    ----------
+    ctx : SurfaceContext
+    model : LayoutModel
+        With ``surface2``.
+    vp_image : (3, 3) ndarray
+        Vanishing points in input pixels.
+    params : (4,) ndarray
+        The first-pass box.
+    region_x : list of (R_s, F) ndarrays
+        First-pass region features per segmentation.
+    """
+    box = box_label_map_small(ctx, vp_image, params)
+    cols = np.asarray(model.surface2.classes, int) - 1
+    probas = []
+    for seg, x in zip(ctx.segmentations, region_x):
+        x2 = np.column_stack([x, layout_region_features(seg, box)])
+        p = model.surface2.predict_proba(x2)
+        full = np.zeros((p.shape[0], len(FACES)))
+        full[:, cols] = p
+        probas.append(full)
+    return pixel_confidences(ctx, probas)
 
 
 def _key_points(faces, width, height):
@@ -295,34 +423,30 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     t = time.perf_counter()
     ctx = prepare_surface_context(image, lines.segments, vps.membership, vps.vp_image,
                                   options=opts.surface)
-    conf_small = surface_confidences(ctx, model)
+    region_x = [region_features(ctx, seg) for seg in ctx.segmentations]
+    conf_small = surface_confidences(ctx, model, region_x)
     timings["surface"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    cands = generate_candidates(vps.vp_image, w, h, options=opts.candidates)
-    xy = grid_points(w, h, opts.scoring)
-    channels = grid_channels(conf_small, ctx.line_maps, opts.scoring)
-    cf = max(1, int(opts.scoring.coarse_factor))
-    if cf > 1 and len(cands) > opts.scoring.n_fine:
-        coarse = replace(opts.scoring, grid_w=max(4, opts.scoring.grid_w // cf),
-                         grid_h=max(4, opts.scoring.grid_h // cf))
-        s_coarse = _score(vps.vp_image, cands.params, grid_points(w, h, coarse),
-                          grid_channels(conf_small, ctx.line_maps, coarse), model, coarse,
-                          boundary_scale=1.0 / cf)
-        keep = np.argsort(-s_coarse, kind="stable")[: opts.scoring.n_fine]
-        scores = np.full(len(cands), -np.inf)
-        scores[keep] = _score(vps.vp_image, cands.params[keep], xy, channels, model,
-                              opts.scoring)
-    else:
-        scores = _score(vps.vp_image, cands.params, xy, channels, model, opts.scoring)
+    ranked = rank_candidates(vps.vp_image, w, h, conf_small, ctx.line_maps, model.scorer, opts)
+    ranked.region_x = region_x
     timings["scoring"] = time.perf_counter() - t
+    first_pass = None
+    if model.surface2 is not None and model.scorer2 is not None and opts.reestimate:
+        first_pass = ranked.refined
+        t = time.perf_counter()
+        conf_small = reestimated_confidences(ctx, model, vps.vp_image, ranked.refined,
+                                             ranked.region_x)
+        timings["reestimate_surface"] = time.perf_counter() - t
+        t = time.perf_counter()
+        ranked = rank_candidates(vps.vp_image, w, h, conf_small, ctx.line_maps, model.scorer2,
+                                 opts, subset=ranked.order[: opts.scoring.n_fine],
+                                 start=ranked.refined, cands=ranked.cands)
+        timings["reestimate_scoring"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    order = np.argsort(-scores, kind="stable")
-    best = cands.params[order[0]]
-    span = np.ptp(cands.params, axis=0) / (opts.candidates.n_rays + 2)
-    refined, s_ref = _refine(vps.vp_image, best, np.maximum(span, 1.0), xy, channels, model,
-                             opts.refine_rounds, opts.scoring)
+    cands, scores, order, refined, s_ref = (ranked.cands, ranked.scores, ranked.order,
+                                            ranked.refined, ranked.refined_score)
     top = [RankedCandidate(refined, _corners(box_lines(vps.vp_image, refined[None]))[0],
                            float(s_ref))]
     for i in order[: opts.top_k]:
@@ -336,9 +460,9 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     label_map = label_grid(vps.vp_image, refined[None],
                            np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
     label_map = label_map.reshape(h, w)
+    # bilinear weights sum to one, so the per-pixel distributions stay normalised
     conf = resize_channels(conf_small, (w, h), cv2.INTER_LINEAR)
-    conf = conf / np.maximum(conf.sum(-1, keepdims=True), 1e-6)
-    surface_labels = (conf.argmax(-1) + 1).astype(np.uint8)
+    surface_labels = argmax_last_kernel(conf) + np.uint8(1)
     timings["refine"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
     return RoomLayout(
@@ -346,5 +470,5 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
         label_map=label_map, confidences=conf.astype(np.float32), surface_labels=surface_labels,
         vp=vps.directions, vp_image=vps.vp_image, focal=vps.focal,
         free_floor=_free_floor(label_map, surface_labels), segments=lines.segments,
-        membership=vps.membership, image_scale=scale, timings=timings,
+        membership=vps.membership, image_scale=scale, timings=timings, first_pass=first_pass,
     )

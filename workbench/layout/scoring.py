@@ -29,7 +29,7 @@ from workbench.annotation import BOX_FACES, FACE_CODES
 
 __all__ = ["GRID_CHANNELS", "resize_channels", "ScoringOptions", "grid_points", "grid_channels",
            "candidate_features", "hedau_loss", "pixel_error_grid", "train_scorer",
-           "n_features"]
+           "n_features", "expand_features", "FEATURE_SETS"]
 
 #: Per-point channels summed within each face.
 GRID_CHANNELS: tuple[str, ...] = (
@@ -45,8 +45,60 @@ BOUNDARY_CHANNELS: tuple[str, ...] = ("b_vert", "b_lat", "b_depth", "b_none", "b
 
 
 def n_features() -> int:
-    """Length of a candidate's feature vector (5 faces x channels + boundary)."""
+    """Length of a candidate's raw feature vector (5 faces x channels + boundary)."""
     return len(BOX_FACES) * len(GRID_CHANNELS) + len(BOUNDARY_CHANNELS)
+
+
+#: Feature sets of the scorer: 0 the raw sums (:func:`n_features`), 1 the raw sums
+#: plus per-face means (:func:`expand_features`).
+FEATURE_SETS: tuple[int, ...] = (0, 1)
+
+
+def expand_features(features: np.ndarray, feature_set: int = 1) -> np.ndarray:
+    """Append per-face *mean* surface confidences and line densities to raw features.
+
+    The raw features sum each channel over a face, so they grow with the face's
+    area; a linear score of them cannot express "the floor face is, on average,
+    confidently floor" — Hedau's strongest cue (the agreement of the box with the
+    geometric-context labels). Feature set 1 appends, for every face, its six
+    mean confidences and its four mean line densities (sum / area, 0 for an
+    absent face) and the face's presence indicator.
+
+    Parameters
+    ----------
+    features : (C, n_features()) ndarray
+        Raw candidate features.
+    feature_set : int
+        0 returns ``features`` unchanged; 1 appends ``5 x 11`` columns.
+
+    Returns
+    -------
+    (C, D) float64 ndarray
+
+    Examples
+    --------
+    >>> f = np.zeros((1, n_features()))
+    >>> f[0, 0], f[0, 1] = 0.5, 0.4          # floor face: half the grid, floor sum 0.4
+    >>> e = expand_features(f)
+    >>> e.shape[1] - n_features(), round(float(e[0, n_features()]), 3)
+    (55, 0.8)
+    """
+    f = np.asarray(features, np.float64)
+    if feature_set == 0:
+        return f
+    if feature_set not in FEATURE_SETS:
+        raise ValueError(f"unknown scorer feature set {feature_set}; known: {FEATURE_SETS}")
+    k = len(GRID_CHANNELS)
+    out = [f]
+    for j in range(len(BOX_FACES)):
+        area = f[:, j * k]
+        present = area > 0
+        inv = np.where(present, 1.0 / np.maximum(area, 1e-12), 0.0)[:, None]
+        out.append(f[:, j * k + 1:j * k + 7] * inv)
+        # line sums are normalised by the image's total line length: density per area
+        out.append(f[:, j * k + 7:j * k + 11] * inv * 0.1)
+        out.append(present[:, None].astype(np.float64))
+    return np.concatenate(out, axis=1)
 
 
 @dataclass(frozen=True)
@@ -64,16 +116,18 @@ class ScoringOptions:
         At recovery, all candidates are first scored on a grid this many times
         coarser (boundary features rescaled to the fine grid's band width), and
         only the best ``n_fine`` are re-scored on the full grid. 1 disables it.
-        Default 2.
+        Default 4 (16 x 12 points; 2 measured the same pixel error, 3-fold CV
+        fold of 70 Hedau images: 17.92 % at 2 / 96, 17.94 % at 4 / 128).
     n_fine : int
-        Candidates re-scored on the full grid. Default 96.
+        Candidates re-scored on the full grid (and by the re-estimation pass).
+        Default 128.
     """
 
     grid_w: int = 64
     grid_h: int = 48
     chunk: int = 1024
-    coarse_factor: int = 2
-    n_fine: int = 96
+    coarse_factor: int = 4
+    n_fine: int = 128
 
 
 def resize_channels(arr: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:
@@ -229,20 +283,26 @@ class ScorerFit:
         Standardisation of the features.
     history : list of float
         Mean training loss of the argmax candidate per epoch.
+    feature_set : int
+        :data:`FEATURE_SETS` member: how raw features are expanded before the
+        standardisation (0 for models from before the per-face means).
     """
 
     weights: np.ndarray
     mean: np.ndarray
     std: np.ndarray
     history: list
+    feature_set: int = 0
 
     def score(self, features: np.ndarray) -> np.ndarray:
-        """Scores ``(C,)`` of raw features ``(C, D)``."""
-        return ((features - self.mean) / self.std) @ self.weights
+        """Scores ``(C,)`` of raw features ``(C, n_features())``."""
+        x = expand_features(features, self.feature_set)
+        return ((x - self.mean) / self.std) @ self.weights
 
 
 def train_scorer(features: list, losses: list, *, c: float = 1.0, epochs: int = 300,
-                 lr: float = 0.05, rng: int | np.random.Generator | None = 0) -> ScorerFit:
+                 lr: float = 0.05, rng: int | np.random.Generator | None = 0,
+                 feature_set: int = 0) -> ScorerFit:
     """Margin-rescaled structured SVM by full-batch subgradient descent (Adam steps).
 
     Minimises ``|w|^2 / 2 + c / N sum_i [max_y (loss_iy + w.phi_iy) - w.phi_i*]`` where
@@ -262,12 +322,15 @@ def train_scorer(features: list, losses: list, *, c: float = 1.0, epochs: int = 
         Adam step size.
     rng : int or Generator, optional
         Seed for the initial weights.
+    feature_set : int
+        Expansion of the raw features (:func:`expand_features`).
 
     Returns
     -------
     ScorerFit
     """
     gen = np.random.default_rng(rng)
+    features = [expand_features(f, feature_set) for f in features]
     allf = np.concatenate(features, 0).astype(np.float64)
     mean = allf.mean(0)
     # a floor on the scale: a feature nearly constant in training must not explode at test
@@ -294,4 +357,4 @@ def train_scorer(features: list, losses: list, *, c: float = 1.0, epochs: int = 
         m1 = 0.9 * m1 + 0.1 * grad
         m2 = 0.999 * m2 + 0.001 * grad**2
         w = w - lr * (m1 / (1 - 0.9**t)) / (np.sqrt(m2 / (1 - 0.999**t)) + 1e-8)
-    return ScorerFit(best_w, mean, std, history)
+    return ScorerFit(best_w, mean, std, history, feature_set)

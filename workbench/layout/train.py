@@ -26,7 +26,12 @@ from workbench.layout.candidates import generate_candidates, label_grid
 from workbench.layout.lines import detect_lines
 from workbench.layout.model_io import LayoutModel
 from workbench.layout.options import LayoutOptions
-from workbench.layout.recover import surface_confidences
+from workbench.layout.recover import (
+    box_label_map_small,
+    layout_region_features,
+    rank_candidates,
+    surface_confidences,
+)
 from workbench.layout.scoring import (
     ScorerFit,
     candidate_features,
@@ -66,6 +71,13 @@ class TrainOptions:
         ones (default 300).
     svm_c, svm_epochs : float, int
         Structured SVM loss weight (default 10.0) and epochs (default 300).
+    feature_set : int
+        Scorer features (:func:`~workbench.layout.scoring.expand_features`):
+        0 (default) the per-face sums, 1 plus per-face means (measured worse on
+        Hedau, 3-fold CV: 19.1 % against 17.8 %).
+    reestimate : bool
+        Also fit Hedau's re-estimation stage (trees over region features plus
+        the first box's faces, and a scorer over their confidences). Default True.
     rng : int
         Seed.
     """
@@ -79,6 +91,8 @@ class TrainOptions:
     candidates_per_image: int = 300
     svm_c: float = 10.0
     svm_epochs: int = 300
+    feature_set: int = 0
+    reestimate: bool = True
     rng: int = 0
 
 
@@ -100,6 +114,10 @@ class PreparedImage:
         Grid labels of the kept candidates.
     cand_loss : (C,) ndarray
         Their Hedau loss.
+    vp_image : (3, 3) ndarray or None
+        Vanishing points in input pixels (needed by the re-estimation stage).
+    size : (int, int) or None
+        Input ``(width, height)``.
     """
 
     name: str
@@ -109,6 +127,8 @@ class PreparedImage:
     ctx: object
     cand_labels: np.ndarray
     cand_loss: np.ndarray
+    vp_image: np.ndarray | None = None
+    size: tuple | None = None
 
 
 def _gt_grid(fields: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -154,14 +174,20 @@ def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
     keep = np.concatenate([best, pick])
     ctx.pixel_features = None  # region features are kept instead (memory)
     ctx.segmentations = [s.astype(np.int32) for s in ctx.segmentations]
-    return PreparedImage(name, rx, ry, rw, ctx, lab[keep], loss[keep])
+    return PreparedImage(name, rx, ry, rw, ctx, lab[keep], loss[keep], vps.vp_image, (w, h))
 
 
-def fit_surface(prepared: Sequence[PreparedImage], options: TrainOptions) -> BoostedTrees:
-    """Fit the region classifier on prepared images and export it."""
+def fit_surface(prepared: Sequence[PreparedImage], options: TrainOptions,
+                region_x: Sequence[list] | None = None) -> BoostedTrees:
+    """Fit the region classifier on prepared images and export it.
+
+    ``region_x`` replaces the prepared images' region features (one list per
+    image, one array per segmentation), e.g. with layout columns appended.
+    """
     from sklearn.ensemble import GradientBoostingClassifier
 
-    x = np.concatenate([a for p in prepared for a in p.region_x])
+    xs = region_x if region_x is not None else [p.region_x for p in prepared]
+    x = np.concatenate([a for rx in xs for a in rx])
     y = np.concatenate([a for p in prepared for a in p.region_y])
     wt = np.concatenate([a for p in prepared for a in p.region_w])
     ok = (y >= 1) & (y <= 6) & (wt > 0)
@@ -202,7 +228,7 @@ def fit_model(prepared: Sequence[PreparedImage], *, options: LayoutOptions,
     log(f"surface trees: {time.perf_counter() - t:.1f} s")
     # cross-fitted confidences for the scorer's training features
     folds = np.arange(len(prepared)) % max(train.inner_folds, 1)
-    feats, losses = [], []
+    feats, losses, confs = [], [], []
     inner = {}
     for k in range(max(train.inner_folds, 1)):
         if train.inner_folds <= 1:
@@ -213,19 +239,65 @@ def fit_model(prepared: Sequence[PreparedImage], *, options: LayoutOptions,
     for p, k in zip(prepared, folds):
         model_k = LayoutModel(inner[k], _dummy_scorer(), options)
         conf = surface_confidences(p.ctx, model_k, p.region_x)
+        confs.append(conf)
         ch = grid_channels(conf, p.ctx.line_maps, options.scoring)
         feats.append(candidate_features(p.cand_labels, ch,
                                         (options.scoring.grid_h, options.scoring.grid_w)))
         losses.append(p.cand_loss)
     t = time.perf_counter()
-    scorer = train_scorer(feats, losses, c=train.svm_c, epochs=train.svm_epochs, rng=train.rng)
+    scorer = train_scorer(feats, losses, c=train.svm_c, epochs=train.svm_epochs, rng=train.rng,
+                          feature_set=train.feature_set)
     log(f"scorer: {time.perf_counter() - t:.1f} s, train loss {scorer.history[0]:.3f} -> "
         f"{min(scorer.history):.3f}")
     md = dict(meta or {})
     md["train_options"] = dataclasses.asdict(train)
     md["n_train_images"] = len(prepared)
     md["scorer_train_loss"] = float(min(scorer.history))
-    return LayoutModel(surface, scorer, options, md)
+    surface2 = scorer2 = None
+    if train.reestimate:
+        surface2, scorer2 = _fit_reestimation(prepared, confs, scorer, inner, folds,
+                                              options=options, train=train, log=log)
+        md["scorer2_train_loss"] = float(min(scorer2.history))
+    return LayoutModel(surface, scorer, options, md, surface2, scorer2)
+
+
+def _fit_reestimation(prepared, confs, scorer, inner, folds, *, options, train, log):
+    """Hedau's re-estimation stage: trees with layout features, then a second scorer.
+
+    The first-pass box of every training image comes from the first-pass scorer
+    on its (cross-fitted) confidences; each region gets the share of its pixels
+    in each face of that box as five extra features.
+    """
+    t = time.perf_counter()
+    x2 = []
+    for p, conf in zip(prepared, confs):
+        if p.vp_image is None or p.size is None:
+            raise WorkbenchError(f"prepared image {p.name!r} lacks vanishing points; prepare it "
+                                 "again with this version of prepare_image")
+        ranked = rank_candidates(p.vp_image, p.size[0], p.size[1], conf, p.ctx.line_maps,
+                                 scorer, options)
+        box = box_label_map_small(p.ctx, p.vp_image, ranked.refined)
+        x2.append([np.column_stack([x, layout_region_features(seg, box)])
+                   for x, seg in zip(p.region_x, p.ctx.segmentations)])
+    log(f"re-estimation: first-pass boxes {time.perf_counter() - t:.1f} s")
+    surface2 = fit_surface(prepared, train, x2)
+    inner2 = {}
+    for k in inner:
+        inner2[k] = surface2 if train.inner_folds <= 1 else fit_surface(
+            [p for p, f in zip(prepared, folds) if f != k], train,
+            [x for x, f in zip(x2, folds) if f != k])
+    feats = []
+    for p, rx, k in zip(prepared, x2, folds):
+        m = LayoutModel(inner2[k], _dummy_scorer(), options)
+        conf2 = surface_confidences(p.ctx, m, rx)
+        ch = grid_channels(conf2, p.ctx.line_maps, options.scoring)
+        feats.append(candidate_features(p.cand_labels, ch,
+                                        (options.scoring.grid_h, options.scoring.grid_w)))
+    scorer2 = train_scorer(feats, [p.cand_loss for p in prepared], c=train.svm_c,
+                           epochs=train.svm_epochs, rng=train.rng, feature_set=train.feature_set)
+    log(f"re-estimation: trees + scorer {time.perf_counter() - t:.1f} s, train loss "
+        f"{min(scorer2.history):.3f}")
+    return surface2, scorer2
 
 
 def train_layout_model(samples: Sequence, *, options: LayoutOptions | None = None,

@@ -509,6 +509,7 @@ class Renderer:
                           if d.style == "double" else
                           [("left" if d.handle_side == "right" else "right", lx0, lx1)])
                 lw = d.width_m / len(leaves)
+                leaf_quads = []
                 for hinge, px0, px1 in leaves:
                     img = np.ascontiguousarray(rgba[ly0:ly1, px0:px1])
                     t = atlas.add(img)
@@ -523,7 +524,11 @@ class Renderer:
                     o_l = o_l + n_s * _DECAL_OFFSET_M["leaf"]
                     quads.add(_v3(o_l), _v3(e1), (0.0, 0.0, d.height_m), tex=t,
                               face=FACE_CODES["object"], inst=code)
+                    leaf_quads.append((_v3(o_l), _v3(e1), (0.0, 0.0, d.height_m)))
+            # the box of an ajar / open door spans its frame and its leaves (the leaves
+            # carry the door's instance id: they are part of the object)
             items.append(dict(kind="door", index=j, code=code, quad=quad,
+                              leaves=[] if d.state == "closed" else leaf_quads,
                               extra={"state": d.state, "style": d.style}))
         for kind, seq, make in (("plate", plan.plates, plate_image),
                                 ("sign", plan.signs, sign_image)):
@@ -707,6 +712,12 @@ class Renderer:
             img_poly = _clip_to_rect(full, W, H)
             if len(img_poly) < 3 or _polygon_area(img_poly) <= 0:
                 continue
+            for lo, l1, l2 in it.get("leaves", ()):
+                lo = np.asarray(lo, float)
+                leaf = np.array([lo, lo + l1, lo + np.add(l1, l2), lo + np.asarray(l2)])
+                leaf_poly = _clip_to_rect(_project_clipped(camera, leaf)[0], W, H)
+                if len(leaf_poly) >= 3 and _polygon_area(leaf_poly) > 0:
+                    img_poly = np.concatenate([img_poly, leaf_poly])
             x0, y0 = np.maximum(img_poly.min(axis=0), 0.0)
             x1, y1 = np.minimum(img_poly.max(axis=0), (W, H))
             if x1 - x0 < 1 or y1 - y0 < 1:

@@ -37,11 +37,14 @@ import numpy as np
 from workbench.errors import WorkbenchError
 from workbench.scene.plan import Clutter, Door, FloorPlan, Room, Sign, TextPlate, Wall
 
-__all__ = ["house", "corridor_loop", "turtlebot3_world", "WORLDS", "world", "SPAWNS"]
+__all__ = ["house", "corridor_loop", "turtlebot3_world", "WORLDS", "world", "SPAWNS",
+           "ROUTES"]
 
 _WALL = (225, 222, 210)
 _CORRIDOR = (205, 210, 200)
 _OUTER = (215, 205, 190)
+_HOUSE_PLATE = {"elevation_m": 1.3, "width_m": 0.4, "height_m": 0.16}
+_END_PLATE_COLORS = ((30, 60, 140), (120, 30, 40), (20, 90, 60), (40, 40, 40))
 
 
 def _rect_ccw(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float]]:
@@ -76,6 +79,9 @@ def house() -> FloorPlan:
         Wall((10.0, 6.0), (10.0, 10.0)),                                         # 9
     ]
     south = [("Room 1", 2.5), ("Room 2", 7.5), ("Room 3", 12.5)]
+    # name plates 0.4 x 0.16 m centred 1.3 m high: legible for the 0.18 m high camera
+    # from 2.7-3.5 m (the default 0.3 x 0.12 m at 1.6 m enters its field of view only
+    # beyond 3.3 m, where it is 40 px wide at best)
     north = [("Kitchen", 2.5), ("Room 4", 7.5), ("Office", 12.5)]
     doors: list[Door] = []
     plates: list[TextPlate] = []
@@ -83,12 +89,13 @@ def house() -> FloorPlan:
     for k, (name, x) in enumerate(south):
         off = x  # wall 4 runs west -> east from x = 0
         doors.append(Door(4, off, state="open", side=1, color=door_colors[k % 3]))
-        plates.append(TextPlate(4, off + 0.85, name, side=1, font=k % 2))
+        plates.append(TextPlate(4, off + 0.85, name, side=1, font=k % 2, **_HOUSE_PLATE))
     for k, (name, x) in enumerate(north):
         off = 15.0 - x  # wall 5 runs east -> west from x = 15
         doors.append(Door(5, off, state="open", side=1, color=door_colors[(k + 1) % 3],
                           style="flush" if k == 1 else "panel"))
-        plates.append(TextPlate(5, off + 0.85, name, side=1, font=(k + 1) % 2))
+        plates.append(TextPlate(5, off + 0.85, name, side=1, font=(k + 1) % 2,
+                                **_HOUSE_PLATE))
     # the bathroom is reached from the office through an inner door in partition 9
     doors.append(Door(9, 2.0, state="open", side=1, width_m=0.8))
     plates.append(TextPlate(9, 2.8, "Bathroom", side=1, elevation_m=1.5))
@@ -169,6 +176,19 @@ def corridor_loop(*, width_m: float = 20.0, depth_m: float = 12.0,
                               color=(140, 110, 80)))
             plates.append(TextPlate(wi, off + 0.8, f"Room {number}", side=1))
             number += 1
+    # wayfinding plates on the end wall of every corridor, facing down it: the only
+    # plates a 0.18 m high camera sees head-on (the door plates beside the doors are seen
+    # at a grazing angle from the corridor's centre line, 4-8 px wide, unreadable). Big
+    # lettering (0.6 x 0.25 m) with its centre at 1.2 m, the low end of the ADA
+    # mounting band, so that it enters the camera's 48 degree vertical field of view
+    # from 2.6 m, inside the LDS-01's 3.5 m range. Distinct names: the places a robot
+    # can recognise after a lap (thesis 4.6).
+    ends = [(1, 1.0, "Library"), (1, D - 1.0, "Lifts"), (2, 1.0, "Stairs"),
+            (2, W - 1.0, "Offices"), (3, 1.0, "Archive"), (3, D - 1.0, "Cafe"),
+            (0, 1.0, "Labs"), (0, W - 1.0, "Garden")]
+    for k, (wi, off, name) in enumerate(ends):
+        plates.append(TextPlate(wi, off, name, elevation_m=1.2, width_m=0.6, height_m=0.25,
+                                side=1, font=k % 2, color=_END_PLATE_COLORS[k % 4]))
     signs = [Sign(0, W / 2, "exit", side=1), Sign(2, W / 2, "arrow-left", side=1,
                                                     color=(20, 60, 150))]
     # pilasters on the outer walls every 3 m: the corridors look alike (a LIDAR alone
@@ -230,6 +250,13 @@ SPAWNS: dict[str, tuple[float, float, float]] = {
     "house": (1.0, 5.0, 0.0),
     "corridor-loop": (2.0, 1.0, 0.0),
     "turtlebot3-world": (-0.55, -1.6, float(np.pi / 2)),
+}
+
+
+#: Patrol routes ``[(x_m, y_m), ...]`` (the ``patrol`` task of :mod:`sim2d.runner`): the
+#: corridor loop's corners, counter-clockwise from the spawn.
+ROUTES: dict[str, list[tuple[float, float]]] = {
+    "corridor-loop": [(18.9, 1.0), (18.9, 11.0), (1.1, 11.0), (1.1, 1.0)],
 }
 
 

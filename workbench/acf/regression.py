@@ -1,0 +1,496 @@
+"""Bounding-box regression for ACF windows: ridge regression to (dx, dy, dw, dh).
+
+An ACF window has the fixed aspect of its model, but real doors span w/h from
+about 0.1 to 0.8: a 0.35 window on a 0.15 door overlaps it with IoU under 0.5
+however well it is placed. Dollár's toolbox places the model window and stops;
+Felzenszwalb et al.'s DPM [1]_ (section 4.3, "bounding box prediction") and
+R-CNN [2]_ (appendix C) learn a linear map from the window to the object box.
+We do the same from the window's aggregated channel features: for each aspect
+model, ridge regression from the window's channels, summed over
+``pool x pool`` cells, to the R-CNN targets
+
+    dx = (x_g - x_w) / w_w,  dy = (y_g - y_h) / h_w,
+    dw = log(w_g / w_w),     dh = log(h_g / h_w)
+
+(centres x, y; sizes w, h; ``g`` the ground truth, ``w`` the window). The
+training windows are the pyramid windows of the trained model around each
+training box (IoU >= ``min_iou``), read from the same (approximated, padded)
+pyramid the detector scans, so that training and test features agree.
+Predicted offsets are clipped to the range seen in training.
+
+References
+----------
+.. [1] P. Felzenszwalb, R. Girshick, D. McAllester, D. Ramanan, "Object Detection
+   with Discriminatively Trained Part-Based Models", IEEE TPAMI 32(9), 2010.
+.. [2] R. Girshick, J. Donahue, T. Darrell, J. Malik, "Rich feature hierarchies
+   for accurate object detection and semantic segmentation", CVPR 2014.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from workbench.acf.pyramid import Pyramid
+from workbench.acf.shapes import ShapeSpec
+from workbench.errors import WorkbenchError
+
+__all__ = [
+    "RegressionOptions",
+    "BoxRegressor",
+    "encode_boxes",
+    "decode_boxes",
+    "window_features",
+    "windows_near",
+    "detections_near",
+    "fit_regressor",
+    "clip_boxes",
+    "fit_detector_regressors",
+    "select_regressor",
+]
+
+
+@dataclass(frozen=True)
+class RegressionOptions:
+    """Options of the box regressor.
+
+    Attributes
+    ----------
+    alpha : float
+        Ridge penalty on the standardised features (100; large: the features are
+        hundreds of correlated cell sums and real sets have a few hundred boxes).
+    pool : int
+        Cells summed per feature along each axis (2): a 25x12-cell window of 10
+        channels gives 10x13x6 = 780 features.
+    min_iou : float
+        Detections on the training images that overlap a training box by at least
+        this are training windows (0.3), as in DPM's bounding-box prediction.
+    near_iou : float
+        Also every pyramid window overlapping a training box by at least this,
+        so that boxes the detector misses on its training images contribute too
+        (1 = detections only, the default: on held-out toy doors, detections
+        only gave AP 0.81 at IoU 0.8 against 0.68 with ``near_iou`` 0.5 and 0.69
+        without regression).
+    n_per_box : int
+        At most this many training windows per box, aspect model and source (24).
+    alphas : tuple of float or None
+        Ridge penalties tried by :func:`select_regressor` with cross-validation
+        grouped by training image (None: use ``alpha`` without selection).
+    min_gain : float
+        Keep a regressor only if it raises the mean IoU of held-out training
+        images' windows by at least this (0.01); otherwise the model keeps its
+        window (on real doors with ~100 training images the plain ridge map
+        lowered the held-out IoU, see docs/acf.md "Real doors").
+    """
+
+    alpha: float = 100.0
+    alphas: tuple[float, ...] | None = (10.0, 100.0, 1000.0, 10000.0)
+    min_gain: float = 0.01
+    pool: int = 2
+    min_iou: float = 0.3
+    near_iou: float = 1.0
+    n_per_box: int = 24
+
+    def __post_init__(self) -> None:
+        if not self.alpha > 0:
+            raise WorkbenchError(f"RegressionOptions.alpha must be > 0, got {self.alpha!r}")
+        if not (isinstance(self.pool, int) and self.pool >= 1):
+            raise WorkbenchError(f"RegressionOptions.pool must be an int >= 1, got {self.pool!r}")
+        if not 0 < self.min_iou < 1:
+            raise WorkbenchError(f"RegressionOptions.min_iou must be in (0, 1), "
+                                 f"got {self.min_iou!r}")
+        if self.alphas is not None:
+            object.__setattr__(self, "alphas", tuple(float(a) for a in self.alphas))
+            if not self.alphas or min(self.alphas) <= 0:
+                raise WorkbenchError(f"RegressionOptions.alphas must be positive penalties, "
+                                     f"got {self.alphas!r}")
+        if not 0 < self.near_iou <= 1:
+            raise WorkbenchError(f"RegressionOptions.near_iou must be in (0, 1], "
+                                 f"got {self.near_iou!r}")
+        if not self.n_per_box >= 1:
+            raise WorkbenchError(f"RegressionOptions.n_per_box must be >= 1, "
+                                 f"got {self.n_per_box!r}")
+
+
+def encode_boxes(windows: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """R-CNN offsets from windows to target boxes (both (n, 4) x, y, w, h) -> (n, 4).
+
+    Examples
+    --------
+    >>> encode_boxes(np.array([[0, 0, 10, 20.0]]), np.array([[2, 0, 5, 20.0]])).round(3)
+    array([[-0.05 ,  0.   , -0.693,  0.   ]])
+    """
+    w = np.asarray(windows, float).reshape(-1, 4)
+    g = np.asarray(targets, float).reshape(-1, 4)
+    if len(w) != len(g):
+        raise WorkbenchError(f"encode_boxes needs as many windows as targets, got {len(w)} "
+                             f"and {len(g)}")
+    if np.any(w[:, 2:] <= 0) or np.any(g[:, 2:] <= 0):
+        raise WorkbenchError("encode_boxes needs boxes of positive width and height")
+    dx = (g[:, 0] + g[:, 2] / 2 - w[:, 0] - w[:, 2] / 2) / w[:, 2]
+    dy = (g[:, 1] + g[:, 3] / 2 - w[:, 1] - w[:, 3] / 2) / w[:, 3]
+    return np.stack([dx, dy, np.log(g[:, 2] / w[:, 2]), np.log(g[:, 3] / w[:, 3])], axis=1)
+
+
+def decode_boxes(windows: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+    """Boxes (n, 4) x, y, w, h from windows and R-CNN offsets (the inverse of :func:`encode_boxes`).
+
+    Examples
+    --------
+    >>> decode_boxes(np.array([[0, 0, 10, 20.0]]), np.array([[-0.05, 0, np.log(0.5), 0]]))
+    array([[ 2.,  0.,  5., 20.]])
+    """
+    w = np.asarray(windows, float).reshape(-1, 4)
+    d = np.asarray(deltas, float).reshape(-1, 4)
+    cx = w[:, 0] + w[:, 2] / 2 + d[:, 0] * w[:, 2]
+    cy = w[:, 1] + w[:, 3] / 2 + d[:, 1] * w[:, 3]
+    bw = w[:, 2] * np.exp(d[:, 2])
+    bh = w[:, 3] * np.exp(d[:, 3])
+    return np.stack([cx - bw / 2, cy - bh / 2, bw, bh], axis=1)
+
+
+def clip_boxes(boxes: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    """Boxes (n, 4) x, y, w, h cut to the image ``(H, W)`` (annotated boxes stop at the border).
+
+    Examples
+    --------
+    >>> clip_boxes(np.array([[-5, 10, 20, 100.0]]), (50, 40))
+    array([[ 0., 10., 15., 40.]])
+    """
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    h, w = image_size
+    x0, y0 = np.clip(b[:, 0], 0, w), np.clip(b[:, 1], 0, h)
+    x1, y1 = np.clip(b[:, 0] + b[:, 2], 0, w), np.clip(b[:, 1] + b[:, 3], 0, h)
+    return np.stack([x0, y0, np.maximum(x1 - x0, 1e-3), np.maximum(y1 - y0, 1e-3)], axis=1)
+
+
+def window_features(pyr: Pyramid, spec: ShapeSpec, where: np.ndarray, *, pool: int = 2
+                    ) -> np.ndarray:
+    """Channels of pyramid windows summed over ``pool x pool`` cells -> (n, C * ph * pw) float32.
+
+    Parameters
+    ----------
+    pyr : Pyramid the windows come from
+    spec : ShapeSpec of the model (its ``model_ds_pad`` is the window)
+    where : (n, 3) int ndarray, (level, row, col) in cells, as returned by
+        :func:`~workbench.acf.detect.scan_pyramid`
+    pool : cells summed per feature along each axis
+    """
+    sh = pyr.shrink
+    mh, mw = spec.model_ds_pad[0] // sh, spec.model_ds_pad[1] // sh
+    where = np.asarray(where, np.int64).reshape(-1, 3)
+    n_c = pyr.data[0].shape[0]
+    ph, pw = -(-mh // pool), -(-mw // pool)
+    out = np.zeros((len(where), n_c, ph * pool, pw * pool), np.float32)
+    for lev in np.unique(where[:, 0]):
+        sel = np.nonzero(where[:, 0] == lev)[0]
+        view = sliding_window_view(pyr.data[lev], (mh, mw), axis=(1, 2))  # (C, R, Q, mh, mw)
+        out[sel, :, :mh, :mw] = view[:, where[sel, 1], where[sel, 2]].transpose(1, 0, 2, 3)
+    out = out.reshape(len(where), n_c, ph, pool, pw, pool).sum(axis=(3, 5))
+    return out.reshape(len(where), -1)
+
+
+def windows_near(pyr: Pyramid, spec: ShapeSpec, boxes: np.ndarray, *, min_iou: float,
+                 n_per_box: int, rng: np.random.Generator | int | None = 0
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pyramid window of a model overlapping a box by ``min_iou``, sampled per box.
+
+    Parameters
+    ----------
+    pyr : Pyramid
+    spec : ShapeSpec
+    boxes : (m, 4) ndarray, x, y, w, h in image pixels
+    min_iou : float
+    n_per_box : int, at most this many windows per box (uniformly sampled)
+    rng : seed or Generator
+
+    Returns
+    -------
+    windows : (n, 4) float ndarray, the object windows in image pixels
+    where : (n, 3) int ndarray, (level, row, col) in cells
+    box_index : (n,) int ndarray, the box each window belongs to
+    """
+    from workbench.acf.train import box_iou
+
+    gen = np.random.default_rng(rng)
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    sh = pyr.shrink
+    mh, mw = spec.model_ds_pad[0] // sh, spec.model_ds_pad[1] // sh
+    off_y = (spec.model_ds_pad[0] - spec.model_ds[0]) / 2
+    off_x = (spec.model_ds_pad[1] - spec.model_ds[1]) / 2
+    cand_w, cand_i, cand_b = [], [], []
+    for lev, chns in enumerate(pyr.data):
+        n_r, n_c = chns.shape[1] - mh + 1, chns.shape[2] - mw + 1
+        if n_r <= 0 or n_c <= 0:
+            continue
+        sy, sx = pyr.scaleshw[lev]
+        rows, cols = np.mgrid[0:n_r, 0:n_c]
+        rows, cols = rows.ravel(), cols.ravel()
+        x = (cols * sh - pyr.pad[1] * sh + off_x) / sx
+        y = (rows * sh - pyr.pad[0] * sh + off_y) / sy
+        win = np.stack([x, y, np.full(len(x), spec.model_ds[1] / sx),
+                        np.full(len(x), spec.model_ds[0] / sy)], axis=1)
+        iou = box_iou(win, boxes)
+        hit_w, hit_b = np.nonzero(iou >= min_iou)
+        if len(hit_w):
+            cand_w.append(win[hit_w])
+            cand_i.append(np.stack([np.full(len(hit_w), lev), rows[hit_w], cols[hit_w]], axis=1))
+            cand_b.append(hit_b)
+    if not cand_w:
+        return np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    win, where, bi = np.concatenate(cand_w), np.concatenate(cand_i), np.concatenate(cand_b)
+    keep = []
+    for j in np.unique(bi):
+        idx = np.nonzero(bi == j)[0]
+        if len(idx) > n_per_box:
+            idx = gen.choice(idx, n_per_box, replace=False)
+        keep.append(idx)
+    k = np.sort(np.concatenate(keep))
+    return win[k], where[k].astype(np.int64), bi[k].astype(np.int64)
+
+
+def detections_near(pyr: Pyramid, model, boxes: np.ndarray, *, min_iou: float, n_per_box: int,
+                    stride: int = 4, casc_thr: float = -1.0,
+                    rng: np.random.Generator | int | None = 0
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Windows where a model fires (soft cascade passed) overlapping a box by ``min_iou``.
+
+    Same returns as :func:`windows_near`; each window belongs to the box it
+    overlaps most.
+    """
+    from workbench.acf.detect import scan_pyramid
+    from workbench.acf.train import box_iou
+
+    gen = np.random.default_rng(rng)
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    win, _, where = scan_pyramid(pyr, model, stride=stride, casc_thr=casc_thr)
+    if len(win) == 0 or len(boxes) == 0:
+        return np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    iou = box_iou(win, boxes)
+    bi = iou.argmax(axis=1)
+    ok = np.nonzero(iou.max(axis=1) >= min_iou)[0]
+    keep = []
+    for j in np.unique(bi[ok]):
+        idx = ok[bi[ok] == j]
+        if len(idx) > n_per_box:
+            idx = gen.choice(idx, n_per_box, replace=False)
+        keep.append(idx)
+    if not keep:
+        return np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    k = np.sort(np.concatenate(keep))
+    return win[k], where[k].astype(np.int64), bi[k].astype(np.int64)
+
+
+@dataclass
+class BoxRegressor:
+    """A linear map from a window's pooled channels to R-CNN box offsets.
+
+    Attributes
+    ----------
+    weights : (F, 4) float32, on the pooled features (standardisation folded in)
+    bias : (4,) float64
+    lo, hi : (4,) float64, clip range of the offsets (the training targets' 1st and
+        99th percentiles)
+    pool : int, cells summed per feature (see :func:`window_features`)
+    n_train : int, training windows
+    """
+
+    weights: np.ndarray
+    bias: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    pool: int = 2
+    n_train: int = 0
+
+    def predict(self, features: np.ndarray) -> np.ndarray:
+        """Offsets (n, 4) dx, dy, dw, dh of pooled window features ``(n, F)``."""
+        x = np.asarray(features, np.float64)
+        if x.ndim != 2 or x.shape[1] != self.weights.shape[0]:
+            raise WorkbenchError(f"box regressor expects (n, {self.weights.shape[0]}) features, "
+                                 f"got {x.shape}; the regressor belongs to another model")
+        return np.clip(x @ self.weights.astype(np.float64) + self.bias, self.lo, self.hi)
+
+    def refine(self, pyr: Pyramid, spec: ShapeSpec, boxes: np.ndarray, where: np.ndarray
+               ) -> np.ndarray:
+        """Regressed boxes (n, 4) of the windows ``boxes`` found at ``where`` on ``pyr``."""
+        if len(boxes) == 0:
+            return np.asarray(boxes, float).reshape(0, 4)
+        d = self.predict(window_features(pyr, spec, where, pool=self.pool))
+        return decode_boxes(boxes, d)
+
+
+def fit_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndarray, *,
+                  options: RegressionOptions | None = None) -> BoxRegressor:
+    """Ridge regression from pooled window features to the offsets window -> target.
+
+    Parameters
+    ----------
+    features : (n, F) ndarray, :func:`window_features` of the windows
+    windows : (n, 4) ndarray, x, y, w, h of the windows
+    targets : (n, 4) ndarray, x, y, w, h of the boxes they should become
+    options : RegressionOptions
+
+    Returns
+    -------
+    BoxRegressor
+
+    Raises
+    ------
+    WorkbenchError
+        Fewer than 8 windows, or mismatched lengths.
+    """
+    o = options or RegressionOptions()
+    x = np.asarray(features, np.float64)
+    y = encode_boxes(windows, targets)
+    if x.ndim != 2 or len(x) != len(y):
+        raise WorkbenchError(f"fit_regressor needs (n, F) features for n windows, got "
+                             f"{x.shape} for {len(y)}")
+    if len(x) < 8:
+        raise WorkbenchError(f"fit_regressor needs at least 8 training windows, got {len(x)}; "
+                             f"label more boxes or lower RegressionOptions.min_iou")
+    (w, b), = _ridge_path(x, y, (o.alpha,))
+    lo, hi = np.percentile(y, 1, axis=0), np.percentile(y, 99, axis=0)
+    return BoxRegressor(w.astype(np.float32), b.astype(np.float64), lo, hi, o.pool, len(x))
+
+
+def _ridge_path(x: np.ndarray, y: np.ndarray, alphas) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Ridge solutions on standardised features for several penalties, one eigh of the Gram.
+
+    Same minimiser as ``sklearn.linear_model.Ridge(alpha).fit((x - mu) / sd, y)``,
+    returned as raw-feature weights ``(F, T)`` and intercepts ``(T,)``.
+    """
+    mu, sd = x.mean(axis=0), x.std(axis=0)
+    sd = np.where(sd > 1e-6, sd, 1.0)
+    xs = (x - mu) / sd
+    ym = y.mean(axis=0)
+    lam, v = np.linalg.eigh(xs.T @ xs)
+    z = v.T @ (xs.T @ (y - ym))
+    out = []
+    for a in alphas:
+        w = (v @ (z / (np.maximum(lam, 0) + a)[:, None])) / sd[:, None]
+        out.append((w, ym - mu @ w))
+    return out
+
+
+def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndarray,
+                     groups: np.ndarray, *, options: RegressionOptions | None = None
+                     ) -> tuple[BoxRegressor | None, dict]:
+    """Choose the ridge penalty by cross-validation grouped by image; refuse useless maps.
+
+    Parameters
+    ----------
+    features, windows, targets : as for :func:`fit_regressor`
+    groups : (n,) int ndarray, the training image of each window (folds never
+        split an image)
+    options : RegressionOptions (``alphas``, ``min_gain``)
+
+    Returns
+    -------
+    regressor : BoxRegressor fitted on all windows with the best penalty, or None
+        when the held-out mean IoU gain is under ``min_gain`` (or too few images)
+    report : dict with ``iou_before``, ``iou_after`` (held out, best penalty),
+        ``alpha`` and ``kept``
+    """
+    from sklearn.model_selection import GroupKFold
+
+    from workbench.acf.train import box_iou
+
+    o = options or RegressionOptions()
+    groups = np.asarray(groups).reshape(-1)
+    windows = np.asarray(windows, float).reshape(-1, 4)
+    targets = np.asarray(targets, float).reshape(-1, 4)
+    n_groups = len(np.unique(groups))
+    if o.alphas is None:
+        reg = fit_regressor(features, windows, targets, options=o)
+        return reg, {"alpha": o.alpha, "kept": True}
+    if n_groups < 3 or len(windows) < 16:
+        return None, {"kept": False, "reason": f"{n_groups} images, {len(windows)} windows"}
+    x = np.asarray(features, np.float64)
+    before = float(np.mean(np.diag(box_iou(windows, targets))))
+    splits = list(GroupKFold(n_splits=min(3, n_groups)).split(x, groups=groups))
+    y = encode_boxes(windows, targets)
+    got = np.zeros(len(o.alphas))
+    for tr, te in splits:
+        lo, hi = np.percentile(y[tr], 1, axis=0), np.percentile(y[tr], 99, axis=0)
+        for j, (w, b) in enumerate(_ridge_path(x[tr], y[tr], o.alphas)):
+            pred = decode_boxes(windows[te], np.clip(x[te] @ w + b, lo, hi))
+            got[j] += float(np.sum(np.diag(box_iou(pred, targets[te]))))
+    scores = {a: float(got[j] / len(windows)) for j, a in enumerate(o.alphas)}
+    best = max(scores, key=scores.get)
+    report = {"alpha": best, "iou_before": round(before, 4),
+              "iou_after": round(scores[best], 4), "kept": scores[best] >= before + o.min_gain}
+    if not report["kept"]:
+        return None, report
+    return fit_regressor(x, windows, targets, options=replace(o, alpha=best, alphas=None)), report
+
+
+def fit_detector_regressors(detector, images, gts, indices, *,
+                            options: RegressionOptions | None = None,
+                            rng: np.random.Generator | int | None = 0):
+    """Fit a :class:`BoxRegressor` for every aspect model of a trained detector.
+
+    Parameters
+    ----------
+    detector : Detector, trained (its pyramid settings are used)
+    images : object with ``map(fn, indices)`` calling ``fn(i, image, extra)`` (the
+        training images of :func:`~workbench.acf.train.train_detector`)
+    gts : sequence whose item ``i`` has ``pos[label]``, (m, 4) training boxes
+    indices : images to use (those with positives)
+    options : RegressionOptions
+    rng : seed or Generator
+
+    Returns
+    -------
+    Detector whose models carry ``regressor`` (None where fewer than 8 windows)
+    """
+    o = options or RegressionOptions()
+    gen = np.random.default_rng(rng)
+    seeds = {int(i): int(s) for i, s in zip(indices, gen.integers(0, 2**31, len(indices)),
+                                             strict=True)}
+    models = detector.models
+
+    def job(i, img, ex):
+        pyr = detector.pyramid(img, ex)
+        r = np.random.default_rng(seeds[int(i)])
+        out = []
+        for m in models:
+            gt = np.asarray(gts[i].pos.get(m.spec.label, np.zeros((0, 4))), float).reshape(-1, 4)
+            if len(gt) == 0:
+                out.append(None)
+                continue
+            win, where, bi = detections_near(pyr, m, gt, min_iou=o.min_iou,
+                                             n_per_box=o.n_per_box, stride=detector.options.stride,
+                                             casc_thr=detector.options.casc_thr, rng=r)
+            if o.near_iou < 1:
+                w2, where2, bi2 = windows_near(pyr, m.spec, gt, min_iou=o.near_iou,
+                                               n_per_box=o.n_per_box, rng=r)
+                win, where, bi = (np.concatenate([win, w2]), np.concatenate([where, where2]),
+                                  np.concatenate([bi, bi2]))
+            if len(win) == 0:
+                out.append(None)
+                continue
+            out.append((window_features(pyr, m.spec, where, pool=o.pool), win, gt[bi],
+                        np.full(len(win), int(i))))
+        return out
+
+    parts: list[list[tuple[np.ndarray, ...]]] = [[] for _ in models]
+    for res in images.map(job, list(indices)):
+        for k, item in enumerate(res):
+            if item is not None:
+                parts[k].append(item)
+    new, reports = [], []
+    for k, m in enumerate(models):
+        if sum(len(p[1]) for p in parts[k]) < 8:
+            new.append(replace(m, regressor=None))
+            reports.append({"kept": False, "reason": "fewer than 8 windows"})
+            continue
+        x, w, g, grp = (np.concatenate([p[j] for p in parts[k]]) for j in range(4))
+        reg, rep = select_regressor(x, w, g, grp, options=o)
+        new.append(replace(m, regressor=reg))
+        reports.append({**rep, "n_windows": int(len(w))})
+    out = replace(detector, models=new)
+    out.metadata["box_regression"] = {"options": asdict(o), "models": reports, "n_train": [
+        0 if m.regressor is None else int(m.regressor.n_train) for m in new]}
+    return out
