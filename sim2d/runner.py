@@ -12,8 +12,10 @@ Tasks
 -----
 ``explore``
     Frontier exploration (Yamauchi, "A frontier-based approach for autonomous
-    exploration", CIRA 1997): drive to the nearest reachable frontier between free
-    and unknown cells on the SLAM map, re-plan, until none is left.
+    exploration", CIRA 1997): drive to the reachable frontier between free and unknown
+    cells on the SLAM map with the most not-yet-mapped area in view per metre of
+    planned travel (:func:`sim2d.navigation.score_frontiers`), re-plan, until none is
+    left; then drive back to the spawn point.
 ``goto``
     Drive to a goal: map coordinates ``"x,y"`` (metres, map frame) or a landmark
     by plate text (``"Room 3"``, "the door with plate 'Room 3'"): the landmark must
@@ -89,6 +91,8 @@ class RunOptions:
         Options of the camera landmarks (:mod:`sim2d.landmarks_camera`); None = defaults.
     patrol_laps : int
         Laps of the ``patrol`` task's route.
+    slam_options : SlamOptions or None
+        Options of the SLAM (:class:`sim2d.slam.SlamOptions`); None = defaults.
     """
 
     physics_hz: float = 50.0
@@ -104,6 +108,7 @@ class RunOptions:
     return_home: bool = True
     landmarks: Any = None
     patrol_laps: int = 2
+    slam_options: Any = None
 
     def __post_init__(self) -> None:
         if not 5.0 <= self.physics_hz <= 1000.0:
@@ -482,15 +487,17 @@ class _Navigate:
     """Exploration or a goal, driven by :class:`sim2d.navigation.Navigator`.
 
     The robot first turns once in place to map its surroundings. For ``explore``
-    the target is then the frontier with the most frontier length per metre of travel
-    (size / (1 + distance)) not yet given up; a frontier that proves
-    unreachable, or on which the navigator fails, is blacklisted, and frontiers are
-    recomputed every ``replan_s``. For ``goto`` the goal is planned through known
-    and unknown space; while the planner cannot reach it (the goal lies beyond the
-    map, or behind unexplored walls) the robot explores the frontier nearest to the
-    goal and retries. The goal is *unreachable* -- the robot stops and says why --
-    when it lies in a mapped obstacle, or when no frontier is left and there is
-    still no path.
+    the target is then the reachable frontier with the best information gain per
+    weighted metre of planned travel (:func:`sim2d.navigation.score_frontiers`) not
+    yet given up; a frontier that proves unreachable, on which the navigator fails,
+    that stays a frontier once reached, or that takes much longer than its travel
+    time, is blacklisted, and frontiers are recomputed every ``replan_s``. When none
+    is left, the robot returns to its spawn point (``RunOptions.return_home``).
+    For ``goto`` the goal is planned through known and unknown space; while the
+    planner cannot reach it (the goal lies beyond the map, or behind unexplored
+    walls) the robot explores the frontier nearest to the goal and retries. The goal
+    is *unreachable* -- the robot stops and says why -- when it lies in a mapped
+    obstacle, or when no frontier is left and there is still no path.
     """
 
     SPIN_RADPS = 1.0
@@ -740,7 +747,7 @@ class _Loop:
         if options.slam:
             from sim2d.slam import Slam
 
-            self.slam = Slam()
+            self.slam = Slam(options.slam_options)
         self.camera = None
         self.landmark_camera = None
         if options.camera.rate_hz > 0:

@@ -1,9 +1,10 @@
 """A detector for the robot's own camera: ACF trained on frames rendered at its viewpoint.
 
-The shipped ``workbench.acf`` default model was trained on synthetic images from a
-1.2-1.6 m high camera and on real photographs; on the TurtleBot3's 0.18 m high,
-level camera it finds few of the doors and almost none of the plates (door precision
-0.25, see ``docs/slam_navigation.md``). A robot's detector trained for its
+The shipped ``workbench.acf`` default model was trained on the synthetic ``doors`` /
+``plates-signs`` presets and on real photographs; on the TurtleBot3's 0.18 m high,
+level camera its door detections are 0.25 precise and it finds 65 % of the
+corridor plates (``python benchmarks/bench_sim_landmarks.py``, see
+``docs/slam_navigation.md``). A robot's detector trained for its
 environment is the legitimate fix (thesis 6.4.3 trains for the Gazebo world): this
 module renders camera frames of the built-in worlds (``corridor-loop``, ``house``)
 from random robot poses -- half of them aimed at a door, plate or sign 1.5-4.5 m
@@ -13,7 +14,8 @@ away -- with the renderer's exact boxes, and trains
 The frames use *other texture seeds* than the run loop's camera (which renders with
 seed 0), so the model is not tested on the very pixels it was trained on.
 
-Rebuild the shipped model (about 3-6 minutes on one core)::
+Rebuild the shipped model (400 frames; it took 3 min of rendering and 21 min of
+training on the shared 2-core machine at load average 20-30)::
 
     python -m sim2d.sim_detector --out sim2d/models/sim_camera
 

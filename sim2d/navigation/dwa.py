@@ -194,12 +194,14 @@ class DWAPlanner:
         y = np.where(small[:, None], pose[1] + V[:, None] * t * np.sin(pose[2]),
                      pose[1] - V[:, None] / Wsafe * (np.cos(th) - np.cos(pose[2])))
         radius = o.robot_radius_m + o.safety_margin_m
-        min_clear = _clearance(x, y, obs, reach_m=1.0)
+        # the robot's own position rides along as one more one-point "rollout"
+        clear = _clearance(np.vstack([x, np.full((1, x.shape[1]), pose[0])]),
+                           np.vstack([y, np.full((1, y.shape[1]), pose[1])]), obs, reach_m=1.0)
+        min_clear, here = clear[:-1], float(clear[-1])
         # Already closer than the radius (pushed there by a turn, or by a pose error)?
         # Then every rollout starts in collision and none would be valid: the robot
         # could only wait for a recovery. Accept the rollouts that do not bring it any
         # closer, so it can turn and drive out.
-        here = float(_clearance(pose[:1, None], pose[1:2, None], obs, reach_m=1.0)[0])
         valid = min_clear > min(radius, here - 1e-3)
         # Local goal: the farthest path point within the lookahead of the nearest one.
         d_path = np.hypot(*(path - pose[:2]).T)

@@ -280,3 +280,17 @@ def test_detector_rate_is_capped_by_the_frame_stamps():
     assert Counting.calls == 3               # at 0, 1 and 2 s
     with pytest.raises(WorkbenchError, match="`max_detect_hz` must be >= 0"):
         LandmarkCameraOptions(max_detect_hz=-1.0)
+
+
+def test_run_options_pass_the_slam_options_through():
+    from sim2d.camera import CameraOptions
+    from sim2d.landmarks_camera import LandmarkCameraOptions
+    from sim2d.runner import RunOptions, run
+    from sim2d.slam import SlamOptions
+
+    opts = RunOptions(slam_options=SlamOptions(keyframe_distance_m=0.5),
+                      camera=CameraOptions(rate_hz=1.0, width=160, height=120),
+                      landmarks=LandmarkCameraOptions(min_plate_width_px=20))
+    res = run("house", "wander", seconds=1.0, seed=0, options=opts, detector="oracle")
+    assert res.slam.options.keyframe_distance_m == 0.5
+    assert res.camera_frames == 1

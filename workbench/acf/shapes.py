@@ -36,6 +36,19 @@ class ShapeSpec:
     model_ds_pad: tuple[int, int]
 
 
+def _lloyd(la: np.ndarray, centres: np.ndarray, iterations: int = 50) -> np.ndarray:
+    """Lloyd's k-means iterations in one dimension from the given centres."""
+    centres = np.array(centres, float)
+    for _ in range(iterations):
+        assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
+        new = np.array([la[assign == j].mean() if np.any(assign == j) else centres[j]
+                        for j in range(len(centres))])
+        if np.allclose(new, centres):
+            break
+        centres = new
+    return centres
+
+
 def cluster_aspects(
     aspects: np.ndarray, *, n_shapes: int | None = None, min_per_shape: int = 8,
     max_shapes: int = 6,
@@ -74,16 +87,28 @@ def cluster_aspects(
         spread = float(np.percentile(la, 98) - np.percentile(la, 2))
         n_shapes = int(np.clip(np.ceil(spread / np.log(1.5) - 1e-9), 1, max_shapes))
     k = int(max(1, min(n_shapes, n // max(min_per_shape, 1), len(np.unique(la)))))
-    centres = np.quantile(la, (np.arange(k) + 0.5) / k)
-    for _ in range(50):
+    centres = _lloyd(la, np.quantile(la, (np.arange(k) + 0.5) / k))
+    # quantile starts on tied aspects can give equal centres or empty clusters: move
+    # such a centre to the box farthest from its centre and iterate again, so that no
+    # two models are the same window and the outliers get a model of their own
+    for _ in range(k):
         assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
-        new = np.array([la[assign == j].mean() if np.any(assign == j) else centres[j]
-                        for j in range(k)])
-        if np.allclose(new, centres):
+        used = np.zeros(k, bool)
+        used[assign] = True
+        _, first = np.unique(np.round(centres, 9), return_index=True)
+        dup = np.ones(k, bool)
+        dup[first] = False
+        bad = np.nonzero(dup | ~used)[0]
+        if len(bad) == 0:
             break
-        centres = new
-    order = np.argsort(centres)
-    centres = centres[order]
+        far = np.abs(la - centres[assign])
+        if far.max() <= 1e-9:
+            break
+        centres[bad[0]] = la[int(np.argmax(far))]
+        centres = _lloyd(la, centres)
+    centres = np.unique(np.round(centres, 9))
+    assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
+    centres = centres[np.unique(assign)]
     assign = np.argmin(np.abs(la[:, None] - centres[None, :]), axis=1)
     return np.exp(centres), assign
 

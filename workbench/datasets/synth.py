@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -163,6 +164,16 @@ class SynthDataset(Dataset):
         self._renderers: OrderedDict[tuple, Renderer] = OrderedDict()
         self._renders: OrderedDict[int, Rendering] = OrderedDict()
         self._plans: OrderedDict[tuple, FloorPlan] = OrderedDict()
+        # training reads samples from several threads: cache updates are atomic, and a
+        # rendering is shaded only by the renderer that cast it (see _full)
+        self._lock = threading.Lock()
+
+    def _keep(self, cache: OrderedDict, key: Any, value: Any, size: int) -> None:
+        """Store ``value`` in a small LRU ``cache``, dropping the oldest beyond ``size``."""
+        with self._lock:
+            cache[key] = value
+            while len(cache) > size:
+                cache.popitem(last=False)
 
     # ------------------------------------------------------------ Dataset API
     def __len__(self) -> int:
@@ -178,9 +189,7 @@ class SynthDataset(Dataset):
         r = self._renders.get(i)
         if r is None:
             r = self._render(i, shade=False)
-            self._renders[i] = r
-            while len(self._renders) > 4:
-                self._renders.popitem(last=False)
+            self._keep(self._renders, i, r, 4)
         return self._annotation(i, r, dense=False)
 
     def image(self, index: int) -> np.ndarray:
@@ -205,13 +214,13 @@ class SynthDataset(Dataset):
         r = self._renders.get(i)
         if r is None or r.image is None:
             sc = self._scene(i)
-            if r is not None:  # ground truth already cast: only shade it
-                r = self._renderer(sc).shade(r, rng=sc.frame_seed)
-            else:
-                r = self._renderer(sc).render(sc.camera, rng=sc.frame_seed, shade=True)
-            self._renders[i] = r
-            while len(self._renders) > 4:
-                self._renders.popitem(last=False)
+            renderer = self._renderer(sc)
+            hits = getattr(r, "_hits", None)
+            if hits is not None and hits[0] is renderer:  # ground truth cast: only shade it
+                r = renderer.shade(r, rng=sc.frame_seed)
+            else:  # nothing cast yet, or by a renderer the 2-entry cache has since dropped
+                r = renderer.render(sc.camera, rng=sc.frame_seed, shade=True)
+            self._keep(self._renders, i, r, 4)
         return r
 
     def _renderer(self, sc: _Scene) -> Renderer:
@@ -219,9 +228,7 @@ class SynthDataset(Dataset):
         r = self._renderers.get(key)
         if r is None:
             r = Renderer(sc.plan, rng=sc.appearance_seed, options=self._render_opts)
-            self._renderers[key] = r
-            while len(self._renderers) > 2:
-                self._renderers.popitem(last=False)
+            self._keep(self._renderers, key, r, 2)
         return r
 
     def _render(self, i: int, *, shade: bool) -> Rendering:
@@ -242,18 +249,14 @@ class SynthDataset(Dataset):
         sc = self._scenes.get(i)
         if sc is None:
             sc = getattr(self, "_scene_" + self.preset.replace("-", "_"))(i)
-            self._scenes[i] = sc
-            while len(self._scenes) > 256:
-                self._scenes.popitem(last=False)
+            self._keep(self._scenes, i, sc, 256)
         return sc
 
     def _plan(self, key: tuple, make) -> FloorPlan:
         p = self._plans.get(key)
         if p is None:
             p = make()
-            self._plans[key] = p
-            while len(self._plans) > 4:
-                self._plans.popitem(last=False)
+            self._keep(self._plans, key, p, 4)
         return p
 
     def _scene_corridor(self, i: int) -> _Scene:
@@ -366,9 +369,7 @@ class SynthDataset(Dataset):
         if crop:  # around the aimed object, or the image centre if none was found
             centre = Box(cam.width / 2 - 1, cam.height / 2 - 1, 2, 2, "none")
             cam = _crop_camera(cam, box if box is not None else centre, crop, rng)
-        self._renderers[("aimed", i, int(seeds[0]))] = renderer
-        while len(self._renderers) > 2:
-            self._renderers.popitem(last=False)
+        self._keep(self._renderers, ("aimed", i, int(seeds[0])), renderer, 2)
         return _Scene(plan, cam, ("aimed", i), int(seeds[0]), int(seeds[1]), tags, extra,
                       ignore_partial=self.options.get("visibility") == "full")
 

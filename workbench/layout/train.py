@@ -70,7 +70,8 @@ class TrainOptions:
         Candidates kept per image for the scorer: the 30 lowest-loss plus random
         ones (default 300).
     svm_c, svm_epochs : float, int
-        Structured SVM loss weight (default 10.0) and epochs (default 300).
+        Structured SVM loss weight (default 1.0; 10.0 before, 0.2 points worse in
+        5-fold CV on Hedau) and epochs (default 300).
     feature_set : int
         Scorer features (:func:`~workbench.layout.scoring.expand_features`):
         0 (default) the per-face sums, 1 plus per-face means (measured worse on
@@ -89,7 +90,7 @@ class TrainOptions:
     max_regions: int = 8000
     inner_folds: int = 1
     candidates_per_image: int = 300
-    svm_c: float = 10.0
+    svm_c: float = 1.0
     svm_epochs: int = 300
     feature_set: int = 0
     reestimate: bool = True
