@@ -5,9 +5,9 @@ Prints the median wall time of ``workbench.layout.recover`` on a 640x480 image
 median time of one OpenCV LSD pass on the same image, their ratio (target
 <= 10x), each stage's share, and the process's peak resident memory.
 
-With a model that has the re-estimation stage (the default), the recovery is
-timed with it and, as a peer in the same run, without it
-(``LayoutOptions(reestimate=False)``).
+The recovery is timed with the model's own options (the shipped model: single
+pass) and, when the model has the re-estimation stage, also with
+``reestimate=True`` in the same run.
 
 Usage::
 
@@ -55,10 +55,10 @@ def main() -> int:
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     lsd = cv2.createLineSegmentDetector()
     model = load_model(args.model)
-    single = dataclasses.replace(model.options, reestimate=False)
     has_re = model.surface2 is not None
+    other = dataclasses.replace(model.options, reestimate=not model.options.reestimate)
     recover(image, model=model)  # warm up (numba compilation, imports)
-    recover(image, model=model, options=single)
+    recover(image, model=model, options=other)
     t_lsd, t_all, t_one, stages = [], [], [], []
     for _ in range(args.repeats):
         t = time.perf_counter()
@@ -70,18 +70,19 @@ def main() -> int:
         stages.append(r.timings)
         if has_re:
             t = time.perf_counter()
-            recover(image, model=model, options=single)
+            recover(image, model=model, options=other)
             t_one.append(time.perf_counter() - t)
     lsd_s, all_s = float(np.median(t_lsd)), float(np.median(t_all))
     print(f"image: {source} at 640x480; found={r.found}; load average "
           f"{os.getloadavg()[0]:.1f}")
     print(f"one LSD pass       {1000 * lsd_s:8.1f} ms")
+    on = has_re and model.options.reestimate
     print(f"whole recovery     {1000 * all_s:8.1f} ms   ratio {all_s / lsd_s:6.1f}x LSD "
-          f"(target <= 10x){' with re-estimation' if has_re else ''}")
+          f"(target <= 10x; model options, re-estimation {'on' if on else 'off'})")
     if has_re:
         one_s = float(np.median(t_one))
-        print(f"single pass        {1000 * one_s:8.1f} ms   ratio {one_s / lsd_s:6.1f}x LSD "
-              "(reestimate=False)")
+        print(f"re-estimation {'off' if on else 'on '} {1000 * one_s:8.1f} ms   ratio "
+              f"{one_s / lsd_s:6.1f}x LSD")
     keys = [k for k in stages[0] if k != "total"]
     total = np.median([s["total"] for s in stages])
     for k in keys:

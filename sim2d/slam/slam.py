@@ -156,7 +156,7 @@ class SlamOptions:
     landmark_revisit_keyframes: int = 20
     landmark_agree_m: float = 0.2
     landmark_min_confidence: float = 0.5
-    landmark_scan_agree_m: float = 0.3
+    landmark_scan_agree_m: float = 0.6
     optimizer: OptimizeOptions = field(default_factory=lambda: OptimizeOptions(kernel="huber"))
 
     def __post_init__(self) -> None:

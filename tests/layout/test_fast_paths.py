@@ -106,3 +106,23 @@ def test_felzenszwalb_scales_equal_skimage_at_working_size():
     scales = (40.0, 120.0, 400.0)
     for s, g in zip(scales, felzenszwalb_scales(smooth, scales, 55)):
         np.testing.assert_array_equal(g, felzenszwalb(img, scale=s, sigma=0.8, min_size=55))
+
+
+def test_hypothesis_support_equals_numpy_near_the_threshold():
+    """VPs placed where segments' sines sit at, just under and just over the threshold."""
+    rng = np.random.default_rng(11)
+    segs = rng.random((150, 4)) * 600
+    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    thr = float(np.sin(np.deg2rad(2.5)))
+    mid = 0.5 * (segs[:, :2] + segs[:, 2:])
+    d = (segs[:, 2:] - segs[:, :2]) / lengths[:, None]
+    hv = np.empty((300, 3, 3))
+    for h in range(300):
+        for k in range(3):
+            i = rng.integers(0, 150)
+            ang = np.arcsin(thr) * rng.choice([1 - 1e-9, 1.0, 1 + 1e-9, 0.5, 2.0])
+            c, s = np.cos(ang), np.sin(ang)
+            u = np.array([c * d[i, 0] - s * d[i, 1], s * d[i, 0] + c * d[i, 1]])
+            hv[h, k] = [*(mid[i] + rng.uniform(50, 5000) * u), 1.0]
+    ref = _support(segment_vp_sines(segs, hv), lengths, thr)
+    np.testing.assert_array_equal(_hypothesis_support(segs, hv, lengths, thr), ref)

@@ -87,13 +87,14 @@ def test_single_pass_model_files_still_load(room_model, tmp_path):
 
 def test_recover_runs_the_reestimation_pass_and_can_skip_it(room_model, room_samples):
     image = room_samples[7][1]
-    r = recover(image, model=room_model)
-    assert r.found and "reestimate_surface" in r.timings
-    off = dataclasses.replace(room_model.options, reestimate=False)
-    r0 = recover(image, model=room_model, options=off)
-    assert r0.found and "reestimate_surface" not in r0.timings
+    on = dataclasses.replace(room_model.options, reestimate=True)
+    r = recover(image, model=room_model, options=on)
+    assert r.found and "reestimate_surface" in r.timings and r.first_pass is not None
+    r0 = recover(image, model=room_model)  # default: off
+    assert r0.found and "reestimate_surface" not in r0.timings and r0.first_pass is None
     # the first pass does not depend on the switch
     assert r0.vp_image.tolist() == r.vp_image.tolist()
+    np.testing.assert_allclose(r.first_pass, r0.best.params)
 
 
 def test_reestimated_confidences_follow_the_box(room_model, room_samples):

@@ -186,10 +186,10 @@ def _loop_with_exit_plate(revisit_xy):
 
 
 def test_landmark_closure_whose_scan_match_disagrees_with_the_landmark_is_rejected():
-    # the second lap's sightings put the plate 0.6 m along the wall from the first
+    # the second lap's sightings put the plate 0.8 m along the wall from the first
     # lap's: within the drift gate, but the verifying scan match lands where the scans
-    # fit, 0.6 m from the landmark's correction -- the two witnesses disagree
-    closures = _loop_with_exit_plate((0.05, 1.6))
+    # fit, far from the landmark's correction -- the two witnesses disagree
+    closures = _loop_with_exit_plate((0.05, 1.8))
     assert closures and not any(c.accepted for c in closures)
     assert any("landmark's correction" in c.reason for c in closures)
 

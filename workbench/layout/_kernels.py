@@ -106,12 +106,20 @@ def support_terms_kernel(mid, sd, vp, lengths, thr):  # pragma: no cover - jitte
     h_n = vp.shape[0]
     n = mid.shape[0]
     out = np.empty((h_n, n), np.float64)
+    # a cheap, conservative test first: when |cross|^2 clearly exceeds (thr |v|)^2
+    # the sine is above thr and g is 0 whatever the rounding, so the exact
+    # hypot/division path (kept unchanged) only runs near the threshold
+    cut = thr * thr * (1.0 + 1e-6)
     for h in range(h_n):
         for i in range(n):
             best = 0.0
             for k in range(3):
                 vx = vp[h, k, 0] - mid[i, 0] * vp[h, k, 2]
                 vy = vp[h, k, 1] - mid[i, 1] * vp[h, k, 2]
+                cr = sd[i, 0] * vy - sd[i, 1] * vx
+                n2 = vx * vx + vy * vy
+                if cr * cr > cut * n2 and n2 > 1e-20:
+                    continue  # g = 0 (k == 0 leaves best = 0.0 as the exact path would)
                 norm = np.hypot(vx, vy)
                 if norm > 1e-12:
                     sine = np.abs(sd[i, 0] * vy - sd[i, 1] * vx) / max(norm, 1e-300)

@@ -40,7 +40,9 @@ class LayoutOptions:
     reestimate : bool
         Run Hedau's re-estimation pass when the model has one (surface labels
         recomputed with the first box's faces as region features, then the best
-        ``scoring.n_fine`` candidates re-scored). Default True.
+        ``scoring.n_fine`` candidates re-scored). Default False: on Hedau's
+        images (5-fold CV) it lowered the median pixel error (12.8 % -> 12.6 %)
+        but not the mean (18.0 % -> 18.1 %), at about 10 % more time.
     """
 
     lines: LineOptions = field(default_factory=LineOptions)
@@ -52,7 +54,7 @@ class LayoutOptions:
     max_side_px: int = 4000
     refine_rounds: int = 2
     top_k: int = 25
-    reestimate: bool = True
+    reestimate: bool = False
 
 
 def _build(cls, d: dict[str, Any], where: str):
