@@ -100,22 +100,27 @@ def best_time(fn, repeats: int, *, cpu: bool = False) -> float:
 
 
 def _cv_report(args, opts, nw, t0: float) -> int:
-    """2-fold CV of one class: AP VOC / COCO, LAMR, recall at IoU 0.5 and 0.3, with and
-    without box regression (the same trained detectors)."""
+    """k-fold CV of one class (``--folds``, 2 by default): AP VOC / COCO, LAMR, recall at
+    IoU 0.5 and 0.3, with and without box regression (the same trained detectors)."""
     from workbench.acf.evaluate import cross_validate_detections, redetect, without_regression
     from workbench.datasets import load
 
     data = load(args.cv)
     extra = load(args.cv_extra) if args.cv_extra else None
     c = args.cv_class
-    cv = cross_validate_detections(data, classes=[c], k=2, options=opts, extra_train=extra,
+    cv = cross_validate_detections(data, classes=[c], k=args.folds, options=opts,
+                                   extra_train=extra,
                                    box_regression=not args.no_regression)
     t_train = time.perf_counter() - t0
     variants = [("as trained", cv)]
     if not args.no_regression:
         variants.append(("no regression", redetect(cv, data, [without_regression(d)
                                                               for d in cv.detectors])))
-    print(f"2-fold CV {args.cv} n_weak {nw}" + (f" + train {args.cv_extra}" if extra else "")
+    print(f"{args.folds}-fold CV {args.cv} n_weak {nw}"
+          + (f" + train {args.cv_extra}" if extra else "")
+          + (f" photometric {args.photometric}" if args.photometric else "")
+          + (f" object_training_size {args.object_training_size}"
+             if args.object_training_size else "")
           + f" ({t_train:.0f} s, load {os.getloadavg()[0]:.1f})")
     shapes = [[(m.spec.model_ds, m.n_pos) for m in d.models] for d in cv.detectors]
     print(f"  models per fold (model_ds, positives): {shapes}")
@@ -141,12 +146,16 @@ def main() -> int:
     ap.add_argument("--cv", default=None, metavar="SPEC",
                     help="instead: 2-fold cross-validated AP/LAMR of one class on SPEC")
     ap.add_argument("--cv-class", default="door")
+    ap.add_argument("--folds", type=int, default=2,
+                    help="with --cv: number of folds (2; 5 trains on 80 %% of the images)")
     ap.add_argument("--cv-extra", default=None, metavar="SPEC",
                     help="with --cv: extra training images for every fold (never tested)")
     ap.add_argument("--no-regression", action="store_true",
                     help="with --cv: train without box regression")
     ap.add_argument("--object-training-size", type=int, default=None,
                     help="with --cv: model area side in pixels (default: from the boxes)")
+    ap.add_argument("--photometric", type=float, default=0.0,
+                    help="with --cv: photometric jitter of the jittered positives (0 = off)")
     ap.add_argument("--n-shapes", type=int, default=None, help="with --cv: aspect models")
     ap.add_argument("--casc-thr", type=float, default=-1.0, help="with --cv: soft cascade")
     ap.add_argument("--n-weak", default="32,128,512")
@@ -160,7 +169,8 @@ def main() -> int:
         nw = tuple(int(v) for v in args.n_weak.split(","))
         opts = AcfOptions(n_weak=nw, n_neg=3000, n_acc_neg=6000,
                           object_training_size=args.object_training_size,
-                          n_shapes=args.n_shapes, casc_thr=args.casc_thr)
+                          n_shapes=args.n_shapes, casc_thr=args.casc_thr,
+                          photometric=args.photometric)
         t0 = time.perf_counter()
         return _cv_report(args, opts, nw, t0)
     n_train = 40 if args.quick else args.train_images

@@ -159,6 +159,13 @@ class AcfOptions:
         with the few hundred boxes of real sets this matters more than the trees.
     jitter : float
         Jitter amplitude as a fraction of the box size (0.05).
+    photometric : float
+        Photometric augmentation of the jittered positives (0 = off, the default and
+        the toolbox's behaviour): each of the ``n_jitter`` crops gets a random
+        contrast ``exp(U(-a, a))``, brightness ``U(-a, a) * 128`` and per-channel colour
+        gains ``exp(U(-a/2, a/2))`` with ``a = photometric``, the usual augmentation of
+        CNN detectors (Krizhevsky et al. 2012; Redmon et al. 2016) applied to ACF's
+        positives, for real photos whose exposure and white balance vary.
     min_box_px : float
         Boxes with width or height under this are skipped (8), with a warning.
     nms_overlap : float
@@ -197,6 +204,7 @@ class AcfOptions:
     flip: bool = True
     n_jitter: int = 4
     jitter: float = 0.05
+    photometric: float = 0.0
     min_box_px: float = 8.0
     nms_overlap: float = 0.65
     max_detections: int = 100
@@ -222,6 +230,7 @@ class AcfOptions:
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,
                "n_jitter must be >= 0 and jitter in [0, 0.5)", (self.n_jitter, self.jitter))
+        _check(0 <= self.photometric <= 1, "photometric must be in [0, 1]", self.photometric)
         _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
         _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,
                "n_neg must be >= 1 and n_acc_neg >= n_neg", (self.n_neg, self.n_acc_neg))

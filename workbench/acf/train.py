@@ -87,6 +87,7 @@ def crop_window(
     extra: np.ndarray | None = None,
     options: AcfOptions | None = None,
     flip: bool = False,
+    photometric: tuple[float, float, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Channels of a box cropped with context to the model window (a positive).
 
@@ -131,6 +132,8 @@ def crop_window(
     if flip:
         img = np.ascontiguousarray(img[:, ::-1])
         ex = None if ex is None else np.ascontiguousarray(ex[:, ::-1])
+    if photometric is not None:
+        img = apply_photometric(img, *photometric)
     chns = compute_channels(img, options=o.channels, extra=ex)
     if o.pyramid.smooth > 0:
         c = conv_tri(np.ascontiguousarray(chns.transpose(1, 2, 0)), o.pyramid.smooth)
@@ -182,6 +185,41 @@ def _jittered(box: np.ndarray, amount: float, r: np.random.Generator) -> np.ndar
     cy = y + h / 2 + r.uniform(-amount, amount) * h
     w2, h2 = w * s[0], h * s[1]
     return np.array([cx - w2 / 2, cy - h2 / 2, w2, h2])
+
+
+def photometric_jitter(amount: float, r: np.random.Generator
+                       ) -> tuple[float, float, np.ndarray]:
+    """Random (contrast, brightness, (3,) colour gains) of ``AcfOptions.photometric``.
+
+    Contrast ``exp(U(-a, a))``, brightness ``U(-a, a) * 128`` grey levels, gains
+    ``exp(U(-a/2, a/2))`` per RGB channel, ``a = amount``.
+    """
+    c = float(np.exp(r.uniform(-amount, amount)))
+    b = float(r.uniform(-amount, amount) * 128.0)
+    g = np.exp(r.uniform(-amount / 2, amount / 2, 3))
+    return c, b, g
+
+
+def apply_photometric(img: np.ndarray, contrast: float, brightness: float,
+                      gains: np.ndarray) -> np.ndarray:
+    """``(img - mean) * contrast + mean + brightness``, times per-channel ``gains``.
+
+    Parameters
+    ----------
+    img : (h, w, 3) uint8 RGB (or float in [0, 1], kept in its dtype and range)
+
+    Examples
+    --------
+    >>> im = np.full((2, 2, 3), 100, np.uint8)
+    >>> int(apply_photometric(im, 2.0, 10.0, np.ones(3))[0, 0, 0])
+    110
+    """
+    scale = 255.0 if img.dtype == np.uint8 else 1.0
+    f = img.astype(np.float32)
+    mean = f.mean(axis=(0, 1), keepdims=True)
+    f = ((f - mean) * contrast + mean + brightness * scale / 255.0) * gains.astype(np.float32)
+    f = np.clip(f, 0.0, scale)
+    return (np.rint(f).astype(np.uint8) if img.dtype == np.uint8 else f.astype(img.dtype))
 
 
 def _cut(image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
@@ -423,9 +461,12 @@ def train_detector(
                         out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
                                                    flip=True)))
                     for _ in range(opts.n_jitter):
-                        out.append((k, crop_window(img, _jittered(b, opts.jitter, r),
-                                                   specs[k], extra=ex, options=opts,
-                                                   flip=bool(opts.flip and r.random() < 0.5))))
+                        jb = _jittered(b, opts.jitter, r)
+                        fl = bool(opts.flip and r.random() < 0.5)
+                        pm = (photometric_jitter(opts.photometric, r) if opts.photometric > 0
+                              else None)
+                        out.append((k, crop_window(img, jb, specs[k], extra=ex, options=opts,
+                                                   flip=fl, photometric=pm)))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):
