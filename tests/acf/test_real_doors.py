@@ -73,7 +73,7 @@ def test_photometric_hand_worked_values():
     np.testing.assert_array_equal(out[0, 0], [20, 60, 255])
     f = apply_photometric(im.astype(np.float32) / 255, 1.0, 25.5, np.ones(3))
     assert f.dtype == np.float32
-    np.testing.assert_allclose(f[0, 1], [0.5, 0.5, 0.5], atol=1e-6)
+    np.testing.assert_allclose(f[0, 1], [125.5 / 255] * 3, atol=1e-6)  # (100 + 25.5) / 255
 
 
 @settings(max_examples=40, deadline=None)

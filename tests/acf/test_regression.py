@@ -198,3 +198,14 @@ def test_ridge_path_equals_sklearn_ridge_on_standardised_features():
     for (w, b), a in zip(_ridge_path(x, y, (0.5, 50.0)), (0.5, 50.0), strict=True):
         ref = Ridge(alpha=a).fit((x - mu) / sd, y).predict((x - mu) / sd)
         np.testing.assert_allclose(x @ w + b, ref, atol=1e-10)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 30), st.integers(0, 2**31 - 1))
+def test_paired_iou_is_the_diagonal_of_the_iou_matrix(n, seed):
+    from workbench.acf.regression import paired_iou
+
+    r = np.random.default_rng(seed)
+    a = np.column_stack([r.uniform(0, 50, (n, 2)), r.uniform(0.5, 30, (n, 2))])
+    b = np.column_stack([r.uniform(0, 50, (n, 2)), r.uniform(0.5, 30, (n, 2))])
+    np.testing.assert_allclose(paired_iou(a, b), np.diag(box_iou(a, b)), rtol=1e-12, atol=0)

@@ -134,6 +134,29 @@ def encode_boxes(windows: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return np.stack([dx, dy, np.log(g[:, 2] / w[:, 2]), np.log(g[:, 3] / w[:, 3])], axis=1)
 
 
+def paired_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of each box of ``a (n, 4)`` with the box of ``b (n, 4)`` in the same row -> (n,).
+
+    ``np.diag(box_iou(a, b))`` without the (n, n) matrix: the regressor's training
+    windows number tens of thousands at the thesis's 900 images, and the full matrix
+    (with its temporaries) ran a 24 GB machine out of memory.
+
+    Examples
+    --------
+    >>> paired_iou(np.array([[0, 0, 2, 2], [0, 0, 1, 1]]), np.array([[1, 0, 2, 2], [5, 5, 1, 1]]))
+    array([0.33333333, 0.        ])
+    """
+    a = np.asarray(a, float).reshape(-1, 4)
+    b = np.asarray(b, float).reshape(-1, 4)
+    if len(a) != len(b):
+        raise WorkbenchError(f"paired_iou needs as many boxes in a as in b ({len(a)} vs {len(b)})")
+    iw = np.minimum(a[:, 0] + a[:, 2], b[:, 0] + b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    ih = np.minimum(a[:, 1] + a[:, 3], b[:, 1] + b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+    inter = np.clip(iw, 0, None) * np.clip(ih, 0, None)
+    union = a[:, 2] * a[:, 3] + b[:, 2] * b[:, 3] - inter
+    return inter / np.maximum(union, 1e-12)
+
+
 def decode_boxes(windows: np.ndarray, deltas: np.ndarray) -> np.ndarray:
     """Boxes (n, 4) x, y, w, h from windows and R-CNN offsets (the inverse of :func:`encode_boxes`).
 
@@ -395,8 +418,6 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
     """
     from sklearn.model_selection import GroupKFold
 
-    from workbench.acf.train import box_iou
-
     o = options or RegressionOptions()
     groups = np.asarray(groups).reshape(-1)
     windows = np.asarray(windows, float).reshape(-1, 4)
@@ -408,7 +429,7 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
     if n_groups < 3 or len(windows) < 16:
         return None, {"kept": False, "reason": f"{n_groups} images, {len(windows)} windows"}
     x = np.asarray(features, np.float64)
-    before = float(np.mean(np.diag(box_iou(windows, targets))))
+    before = float(np.mean(paired_iou(windows, targets)))
     splits = list(GroupKFold(n_splits=min(3, n_groups)).split(x, groups=groups))
     y = encode_boxes(windows, targets)
     got = np.zeros(len(o.alphas))
@@ -416,7 +437,7 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
         lo, hi = np.percentile(y[tr], 1, axis=0), np.percentile(y[tr], 99, axis=0)
         for j, (w, b) in enumerate(_ridge_path(x[tr], y[tr], o.alphas)):
             pred = decode_boxes(windows[te], np.clip(x[te] @ w + b, lo, hi))
-            got[j] += float(np.sum(np.diag(box_iou(pred, targets[te]))))
+            got[j] += float(np.sum(paired_iou(pred, targets[te])))
     scores = {a: float(got[j] / len(windows)) for j, a in enumerate(o.alphas)}
     best = max(scores, key=scores.get)
     report = {"alpha": best, "iou_before": round(before, 4),
