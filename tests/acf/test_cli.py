@@ -27,6 +27,10 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     assert "wrote" in capsys.readouterr().out
     meta = json.loads((tmp_path / "door.json").read_text())
     assert meta["metadata"]["command"].startswith("workbench train-detector --data coco:")
+    from workbench.acf import load_detector
+
+    # by default box regressors are fitted (and kept on this toy set), see the next test
+    assert any(m.regressor is not None for m in load_detector(str(model) + ".npz").models)
 
     img = toy_dataset(1, classes=("door",), rng=5)[0].image
     write_image(tmp_path / "a.png", img)
@@ -59,3 +63,24 @@ def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
                  "--out", str(tmp_path / "o")])
     assert code == 2
     assert "detector file not found" in capsys.readouterr().err
+
+
+def test_photometric_and_no_box_regression_flags_reach_the_model(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+
+    model = tmp_path / "door"
+    assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
+                 "--photometric", "0.2", "--no-box-regression", "--out", str(model)]) == 0
+    det = load_detector(str(model) + ".npz")
+    assert det.options.photometric == 0.2
+    assert all(getattr(m, "regressor", None) is None for m in det.models)
+    command = det.metadata["command"]
+    assert "--photometric 0.2" in command and "--no-box-regression" in command
+
+
+def test_photometric_out_of_range_is_a_user_error(coco_dir, tmp_path, capsys):
+    code = main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--photometric", "2", "--out", str(tmp_path / "m")])
+    assert code == 2
+    assert "photometric" in capsys.readouterr().err

@@ -29,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--n-shapes", type=int, default=None, metavar="K",
                    help="aspect models per class (default: 1-3 from the box aspects)")
     t.add_argument("--n-neg", type=int, default=5000, help="negatives per stage and model")
+    t.add_argument("--photometric", type=float, default=0.0, metavar="A",
+                   help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
+    t.add_argument("--no-box-regression", action="store_true",
+                   help="do not fit box regressors (workbench.acf.regression)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
     t.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
@@ -87,17 +91,22 @@ def run_train(args: argparse.Namespace) -> int:
         n_weak = base.n_weak[: args.stages]
     opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
-                      n_acc_neg=max(2 * args.n_neg, base.n_acc_neg))
+                      n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
+                      photometric=args.photometric)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
                          progress=not args.no_progress, rng=args.seed, negatives=neg,
-                         n_jobs=args.jobs)
+                         n_jobs=args.jobs, box_regression=not args.no_box_regression)
     extra = "".join(f" --negatives {s}" for s in args.negatives)
     if args.object_training_size is not None:
         extra += f" --object-training-size {args.object_training_size}"
     if args.n_shapes is not None:
         extra += f" --n-shapes {args.n_shapes}"
+    if args.photometric:
+        extra += f" --photometric {args.photometric:g}"
+    if args.no_box_regression:
+        extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
         f"--data {s}" for s in args.data) + f" --classes {args.classes} --prior {args.prior}" + \
         f" --n-weak {','.join(str(v) for v in n_weak)} --n-neg {args.n_neg}{extra}" + \
