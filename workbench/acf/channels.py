@@ -106,6 +106,17 @@ _LUV_LUT = _luv_lut()
 
 
 @njit(cache=True, nogil=True)
+def _bin_boundaries(n_orients):  # pragma: no cover - compiled
+    """Orientation bin boundaries ``k pi / n`` as (cos, sin) float32 arrays."""
+    cs = np.empty(n_orients, np.float32)
+    sn = np.empty(n_orients, np.float32)
+    for k in range(n_orients):
+        cs[k] = np.cos(k * np.pi / n_orients)
+        sn[k] = np.sin(k * np.pi / n_orients)
+    return cs, sn
+
+
+@njit(cache=True, nogil=True)
 def _grad_kernel(luv, n_orients):  # pragma: no cover - compiled
     """Magnitude, (gx, gy) of the strongest colour channel and its orientation bin."""
     h, w, _ = luv.shape
@@ -114,11 +125,7 @@ def _grad_kernel(luv, n_orients):  # pragma: no cover - compiled
     gys = np.empty((h, w), np.float32)
     bins = np.empty((h, w), np.int8)
     # bin boundaries k pi / n (k = 1..n-1) as unit vectors; theta >= phi <=> cross >= 0
-    cs = np.empty(n_orients, np.float32)
-    sn = np.empty(n_orients, np.float32)
-    for k in range(n_orients):
-        cs[k] = np.cos(k * np.pi / n_orients)
-        sn[k] = np.sin(k * np.pi / n_orients)
+    cs, sn = _bin_boundaries(n_orients)
     for y in range(h):
         y0 = max(y - 1, 0)
         y1 = min(y + 1, h - 1)
@@ -229,11 +236,7 @@ def _mag_bins_kernel(luv, n_orients):  # pragma: no cover - compiled
     h, w, _ = luv.shape
     mag = np.empty((h, w), np.float32)
     bins = np.empty((h, w), np.int8)
-    cs = np.empty(n_orients, np.float32)
-    sn = np.empty(n_orients, np.float32)
-    for k in range(n_orients):
-        cs[k] = np.cos(k * np.pi / n_orients)
-        sn[k] = np.sin(k * np.pi / n_orients)
+    cs, sn = _bin_boundaries(n_orients)
     half = np.float32(0.5)
     bxs = np.empty(w, np.float32)
     bys = np.empty(w, np.float32)
