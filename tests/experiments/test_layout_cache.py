@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from workbench import WorkbenchError
 from workbench.acf import layout_cache
 from workbench.acf.prior import _CACHE, recover_confidences
 from workbench.experiments import ResultCache
@@ -93,3 +94,39 @@ def test_results_of_other_code_are_rebuilt(tmp_path):
     entry["code"] = "0" * 16
     p.write_text(json.dumps(entry))
     assert cache.get("sq", {"x": 3}) is None
+
+
+def _detect_task(prior: str, train: str, test: str, **indices) -> Task:
+    from workbench.experiments.detection import train_and_evaluate
+
+    return Task("detect", train_and_evaluate,
+                dict(train=train, test=test, classes=["door"], prior=prior, **indices))
+
+
+def test_layout_stage_lists_each_image_once_in_chunks():
+    from workbench.experiments.chapter6 import layout_tasks, needs_layouts
+
+    train = "synth:doors?n=7&seed=0&width=64&height=48"
+    test = "synth:doors?n=3&seed=9&width=64&height=48"
+    tasks = [_detect_task(p, train, test) for p in ("raw", "overlay", "prior")]
+    tasks.append(_detect_task("prior", "yolo:somewhere", "yolo:somewhere",
+                              train_indices=[0, 2], test_indices=[1]))
+    assert [needs_layouts(t) for t in tasks] == [False, True, True, True]
+    stage = layout_tasks(tasks[:3], chunk=3)
+    got = [(t.config["spec"], t.config["indices"]) for t in stage]
+    assert got == [(train, [0, 1, 2]), (train, [3, 4, 5]), (train, [6]), (test, [0, 1, 2])]
+    with pytest.raises(WorkbenchError, match="chunk"):
+        layout_tasks(tasks, chunk=0)
+
+
+def test_layout_stage_fills_the_cache_the_tasks_read(cache_dir, monkeypatch):
+    from workbench.experiments.detection import recover_layouts
+
+    spec = "synth:doors?n=2&seed=3&width=64&height=48"
+    out = recover_layouts(spec=spec, indices=[0, 1])
+    assert out["n_images"] == 2
+    assert len(list(cache_dir.rglob("*.npz"))) == 2
+    layout_cache.set_directory(None)
+    monkeypatch.delenv(layout_cache.ENV, raising=False)
+    with pytest.raises(WorkbenchError, match="layout cache folder"):
+        recover_layouts(spec=spec, indices=[0])

@@ -25,11 +25,12 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import WorkbenchError
-from workbench.experiments.detection import train_and_evaluate
+from workbench.experiments.detection import LAYOUT_PRIORS, recover_layouts, train_and_evaluate
 from workbench.experiments.parallel import Task
 from workbench.experiments.propagation import DETECTORS, propagate_train_and_evaluate
 
-__all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_indices"]
+__all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_indices",
+           "layout_tasks", "needs_layouts"]
 
 EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
 PRIORS = ("raw", "overlay", "prior")
@@ -169,4 +170,38 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
                         dict(train=spec, test=spec, classes=classes, prior=prior, acf=acf,
                              seed=seed, train_indices=tr, test_indices=te))))
         out["real_data"] = rows
+    return out
+
+
+def needs_layouts(task: Task) -> bool:
+    """Whether ``task`` trains or evaluates a detector in a layout mode (overlay, prior)."""
+    return task.function is train_and_evaluate and task.config.get("prior") in LAYOUT_PRIORS
+
+
+def layout_tasks(tasks: list[Task], *, chunk: int = 50) -> list[Task]:
+    """The layout stage of ``tasks``: every image a layout-mode task uses, once, in chunks.
+
+    Each image (data set spec and index) appears in one chunk however many tasks
+    use it; chunks of ``chunk`` images spread the recovery over the workers. Run
+    them before the tasks (:func:`workbench.experiments.reproduce.reproduce` does)
+    so the layout-mode tasks find every layout in the shared disk cache.
+    """
+    from workbench.datasets import load
+
+    if chunk < 1:
+        raise WorkbenchError(f"chunk must be >= 1, got {chunk}")
+    images: dict[str, set[int]] = {}
+    for task in tasks:
+        if not needs_layouts(task):
+            continue
+        for role in ("train", "test"):
+            spec, idx = task.config[role], task.config.get(f"{role}_indices")
+            images.setdefault(spec, set()).update(
+                range(len(load(spec))) if idx is None else idx)
+    out = []
+    for spec, idx in images.items():
+        order = sorted(idx)
+        for k in range(0, len(order), chunk):
+            out.append(Task("layouts", recover_layouts,
+                            dict(spec=spec, indices=order[k:k + chunk])))
     return out

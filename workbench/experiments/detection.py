@@ -16,8 +16,13 @@ import numpy as np
 
 from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset, ListDataset
+from workbench.errors import WorkbenchError
 
-__all__ = ["acf_options", "train_and_evaluate", "evaluate_detector_on", "summarise_eval", "relabel"]
+__all__ = ["acf_options", "train_and_evaluate", "evaluate_detector_on", "summarise_eval",
+           "relabel", "recover_layouts", "LAYOUT_PRIORS"]
+
+#: Layout-prior modes that need the room layout of every training and test image.
+LAYOUT_PRIORS = ("overlay", "prior")
 
 #: Points kept of each curve in a cached result (enough to plot, small to store).
 CURVE_POINTS = 101
@@ -140,3 +145,26 @@ def train_and_evaluate(
         train_seconds=train_seconds,
     )
     return result
+
+
+def recover_layouts(*, spec: str, indices: list[int]) -> dict[str, Any]:
+    """Recover the layout confidences of images ``indices`` of ``spec`` into the disk cache.
+
+    The layout stage of a reproduction: the ``overlay`` and ``prior`` tasks of one
+    case use the same images, so recovering them here first, in chunks spread over
+    the workers, means each layout is recovered once instead of by both tasks at
+    the same time. Needs the layout cache folder
+    (:func:`workbench.acf.layout_cache.set_directory`); the result only counts.
+    """
+    from workbench.acf import layout_cache
+    from workbench.acf.prior import recover_confidences
+    from workbench.datasets import load
+
+    if layout_cache.directory() is None:
+        raise WorkbenchError("recover_layouts needs the layout cache folder; "
+                             "set it with workbench.acf.layout_cache.set_directory")
+    ds = load(spec)
+    t0 = time.perf_counter()
+    for i in indices:
+        recover_confidences(ds.image(i))
+    return {"spec": spec, "n_images": len(indices), "seconds": time.perf_counter() - t0}

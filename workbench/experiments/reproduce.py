@@ -11,7 +11,13 @@ from typing import Any
 import numpy as np
 
 from workbench.experiments.cache import ResultCache
-from workbench.experiments.chapter6 import PRIORS, ReproduceOptions, build_tasks
+from workbench.experiments.chapter6 import (
+    PRIORS,
+    ReproduceOptions,
+    build_tasks,
+    layout_tasks,
+    needs_layouts,
+)
 from workbench.experiments.parallel import run_tasks
 from workbench.experiments.report import (
     Figure,
@@ -314,9 +320,24 @@ def reproduce(
     context = {} if cache.folder is None else {"layout_cache": str(Path(cache.folder) / "layouts")}
     flat = [(experiment, name, replace(task, context={**task.context, **context}))
             for experiment, rows in plan.items() for name, task in rows]
-    values = run_tasks([task for _, _, task in flat], cache=cache, n_jobs=n_jobs,
-                       dask_address=dask_address, progress=progress,
-                       description="chapter 6 tasks")
+    tasks = [task for _, _, task in flat]
+    # two stages: the layouts the overlay / prior tasks need are recovered first, in
+    # chunks, beside the tasks that need none; then the layout-mode tasks read them
+    # from the shared disk cache instead of each recovering the same images at once
+    late = [i for i, t in enumerate(tasks) if context and needs_layouts(t)]
+    early = [i for i, t in enumerate(tasks) if not (context and needs_layouts(t))]
+    stage1 = [replace(t, context=context) for t in layout_tasks([tasks[i] for i in late])]
+    values: list[Any] = [None] * len(tasks)
+    done = run_tasks(stage1 + [tasks[i] for i in early], cache=cache, n_jobs=n_jobs,
+                     dask_address=dask_address, progress=progress,
+                     description="layouts + layout-free tasks")
+    layout_seconds = sum(float(v.get("seconds", 0.0)) for v in done[:len(stage1)])
+    for i, v in zip(early, done[len(stage1):]):
+        values[i] = v
+    for i, v in zip(late, run_tasks([tasks[i] for i in late], cache=cache, n_jobs=n_jobs,
+                                    dask_address=dask_address, progress=progress,
+                                    description="layout-mode tasks")):
+        values[i] = v
     results: dict[str, dict[str, Any]] = {experiment: {} for experiment in plan}
     timings: dict[str, float] = dict.fromkeys(plan, 0.0)
     for (experiment, name, _), v in zip(flat, values):
@@ -339,7 +360,8 @@ def reproduce(
     seconds = time.perf_counter() - t0
     report.sections.append(("Run", [
         Table("Timings", ["experiment", "seconds"], [[k, v] for k, v in timings.items()]
-              + [["total", seconds]]),
+              + [["layout recovery (shared by overlay and prior)", layout_seconds],
+                 ["total (wall)", seconds]]),
         Table("Software", ["package", "version"], [[k, v] for k, v in
                                                    software_versions().items()]),
         Table("Options", ["option", "value"], [[k, str(v)] for k, v in
