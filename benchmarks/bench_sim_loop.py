@@ -8,7 +8,10 @@ Prints the real-time factor (simulated seconds per real second) of
 4. with the camera rendered and the detector run at 5 Hz (target >= 2x), when the
    renderer and a detector model are available,
 
-all on the same world and seed in one process.
+all on the same world and seed in one process. Beside each wall-clock factor it
+prints the CPU-time factor (simulated seconds per CPU second of this process), which
+is the figure to compare on a shared machine: other jobs inflate wall time, not
+this process's CPU time.
 
     python benchmarks/bench_sim_loop.py [--world house] [--seconds 60]
 """
@@ -16,6 +19,7 @@ all on the same world and seed in one process.
 from __future__ import annotations
 
 import argparse
+import time
 
 from sim2d.camera import CameraOptions
 from sim2d.runner import RunOptions, run
@@ -34,9 +38,12 @@ def main() -> None:
     ]
     cam = RunOptions(camera=CameraOptions(rate_hz=5.0))
     for label, task, opts in rows:
+        c0 = time.process_time()
         r = run(args.world, task, args.seconds, args.seed, options=opts)
+        cpu = time.process_time() - c0
         print(f"{label:34s}: {r.realtime_factor:7.1f}x real time "
-              f"({r.sim_time_s:.0f} s in {r.wall_time_s:.1f} s)")
+              f"({r.sim_time_s:.0f} s in {r.wall_time_s:.1f} s); "
+              f"{r.sim_time_s / max(cpu, 1e-9):7.1f}x CPU time ({cpu:.1f} CPU s)")
     try:
         r = run(args.world, "wander", min(args.seconds, 20.0), args.seed, options=cam)
     except Exception as e:  # noqa: BLE001 - report and go on

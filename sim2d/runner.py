@@ -87,6 +87,18 @@ class RunOptions:
     return_home : bool
         ``explore``: when no frontier is left, drive back to the spawn point before
         stopping (default; the way back re-observes the map and closes loops).
+    active_loop_closure : bool
+        ``explore``: when no frontier is left, first revisit the places the map has
+        twice but the pose graph has not joined (:meth:`sim2d.slam.Slam.unclosed_loops`:
+        near in the map, more than ``loop_revisit_graph_m`` apart through the graph):
+        it drives to the keyframe 2-4 m further along the old pass with the most
+        constraining scan, re-driving the old pass so that a scan closure can join
+        the two (active loop closing, Stachniss et al. 2004). Default on.
+    loop_revisit_graph_m : float
+        Graph distance (metres of odometry between the two passes, closures
+        counting zero) above which two passes of a place count as not joined.
+    max_loop_revisits : int
+        At most this many revisits per run.
     landmarks : LandmarkCameraOptions or None
         Options of the camera landmarks (:mod:`sim2d.landmarks_camera`); None = defaults.
     patrol_laps : int
@@ -106,6 +118,9 @@ class RunOptions:
     stop_when_done: bool = True
     landmark_standoff_m: float = 0.8
     return_home: bool = True
+    active_loop_closure: bool = True
+    loop_revisit_graph_m: float = 10.0
+    max_loop_revisits: int = 4
     landmarks: Any = None
     patrol_laps: int = 2
     slam_options: Any = None
@@ -116,6 +131,12 @@ class RunOptions:
                                  f"{self.physics_hz}")
         if self.physics_hz < self.lidar.rate_hz:
             raise WorkbenchError("RunOptions: physics_hz must be >= the LIDAR rate")
+        if not (np.isfinite(self.loop_revisit_graph_m) and self.loop_revisit_graph_m > 0):
+            raise WorkbenchError(f"RunOptions: loop_revisit_graph_m must be > 0, got "
+                                 f"{self.loop_revisit_graph_m}")
+        if self.max_loop_revisits < 0:
+            raise WorkbenchError(f"RunOptions: max_loop_revisits must be >= 0, got "
+                                 f"{self.max_loop_revisits}")
 
 
 @dataclass
@@ -533,6 +554,9 @@ class _Navigate:
         self.spun = 0.0
         self.last_theta: float | None = None
         self.blacklist: list[np.ndarray] = []
+        self.revisited: list[np.ndarray] = []
+        self.revisit_done = False
+        self.revisit_checked_t = -1e9
         self.outcome: GoalOutcome | None = None
         self.last_frontier_t = -1e9
         self.frontier_options = navigation.FrontierOptions(min_size_cells=8, approach_m=0.4)
@@ -667,11 +691,16 @@ class _Navigate:
             return 0.0, 0.0
         out = self._explore_step(pose, t, scan, towards)
         if out is not None:
-            if self.mode == "home":  # a frontier (re)appeared on the way home
+            if self.mode in ("home", "revisit", "revisited"):  # a frontier (re)appeared
                 self.mode = "explore"
                 self.status = "running"
+                self.revisit_done = False
             return out
         if self.task == "explore":
+            if self.run.options.active_loop_closure:
+                out = self._revisit(pose, t, scan)
+                if out is not None:
+                    return out
             return self._return_home(pose, t, scan)
         elif self.goal_xy is not None:
             self._finish(t, False, "unreachable: no path, and no frontier left to explore",
@@ -679,6 +708,67 @@ class _Navigate:
         else:
             self._finish(t, False, "landmark not found: map explored", None)
         return 0.0, 0.0
+
+    REVISIT_AHEAD_M = (2.0, 4.0)
+
+    def _revisit_target(self) -> np.ndarray | None:
+        """Where to close a loop: on the old pass of the oldest unjoined place
+        (:meth:`sim2d.slam.Slam.unclosed_loops`), the keyframe 2-4 m further along
+        that pass with the most constraining scan (a corner, a door frame), so that
+        the robot drives the old pass the way it was driven and the keyframes on
+        the way are matched against it; away from the targets already tried. None
+        when every loop is joined."""
+        from sim2d.slam.scan_matching import _scan_constraint
+
+        slam = self.run.slam
+        o = self.run.options
+        loops = slam.unclosed_loops(min_graph_distance_m=o.loop_revisit_graph_m)
+        poses = slam.keyframe_poses()
+        kfs = slam.keyframes
+        lo, hi = self.REVISIT_AHEAD_M
+        for lp in loops:
+            t_j = kfs[lp.j].travelled_m
+            ahead = [k for k in range(lp.j, lp.i)
+                     if lo <= kfs[k].travelled_m - t_j <= hi
+                     and all(np.hypot(*(poses[k, :2] - b)) >= 1.5 for b in self.revisited)]
+            if not ahead:
+                continue
+            best = max(ahead, key=lambda k: _scan_constraint(kfs[k].scan.points()))
+            return poses[best, :2].copy()
+        return None
+
+    def _revisit(self, pose: np.ndarray, t: float, scan: LaserScan) -> tuple[float, float] | None:
+        """No frontier left: drive to the places where the map has an unjoined loop
+        (``RunOptions.active_loop_closure``); None when there is none (left)."""
+        nav = self.explorer
+        # nothing to revisit: look again every replan_s (new keyframes on the way home
+        # can meet an old pass), not on every tick
+        if self.revisit_done and t - self.revisit_checked_t < self.run.options.replan_s:
+            return None
+        for _ in range(2):
+            if self.mode == "revisit":
+                overdue = t - self.target_t > self.target_timeout_s
+                if nav.status in ("active", "recovering") and not overdue:
+                    cmd = nav.step(pose, self.run.velocity(), self.run.slam.grid,
+                                   _scan_world_points(pose, scan), time_s=t)
+                    self.run.path = cmd.path
+                    if cmd.status in ("active", "recovering"):
+                        return float(cmd.v), float(cmd.w)
+                self.mode = "revisited"
+            target = (None if len(self.revisited) >= self.run.options.max_loop_revisits
+                      else self._revisit_target())
+            if target is None:
+                self.revisit_done, self.revisit_checked_t = True, t
+                return None
+            self.revisit_done = False
+            self.revisited.append(target)
+            self.mode, self.target_t = "revisit", t
+            cost = float(np.hypot(*(target - pose[:2])))
+            self.target_timeout_s = min(self.FRONTIER_TIMEOUT_S,
+                                        15.0 + 3.0 * cost / nav.options.dwa.max_vel_x)
+            nav.set_goal(target)
+            self.status = "closing loops"
+        return None
 
     def _return_home(self, pose: np.ndarray, t: float, scan: LaserScan) -> tuple[float, float]:
         """No frontier left: drive back to the spawn point (``RunOptions.return_home``),
@@ -956,6 +1046,8 @@ def run(world: str | FloorPlan, task: str = "explore", seconds: float = 60.0, se
         status = "timeout"
     elif task == "explore" and status == "returning home":
         status = "timeout (explored, returning home)"
+    elif task == "explore" and status == "closing loops":
+        status = "timeout (explored, closing loops)"
     estimate = np.asarray(est).reshape(-1, 3)
     if loop.slam is not None and len(est):
         traj = np.asarray(loop.slam.trajectory(), dtype=float)

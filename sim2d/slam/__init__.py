@@ -6,7 +6,7 @@ from sim2d.slam.map_io import load_map, save_map
 from sim2d.slam.pose_graph import Edge, OptimizeOptions, OptimizeResult, PoseGraph
 from sim2d.slam.scan_matching import LikelihoodField, MatchOptions, MatchResult, match_scan
 from sim2d.slam.se2 import compose, inverse, relative, transform_points, wrap_angle
-from sim2d.slam.slam import Keyframe, LoopClosure, Slam, SlamOptions
+from sim2d.slam.slam import Keyframe, LoopClosure, Slam, SlamOptions, UnclosedLoop
 
 __all__ = [
     "OccupancyGrid",
@@ -35,4 +35,5 @@ __all__ = [
     "LoopClosure",
     "Slam",
     "SlamOptions",
+    "UnclosedLoop",
 ]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["score_shifts", "bilinear_with_gradient", "field_from_transform"]
+__all__ = ["score_shifts", "bilinear_with_gradient", "field_from_transform", "icp_refine",
+           "nearest_by_normal"]
 
 
 @njit(cache=True)
@@ -81,6 +82,7 @@ def bilinear_with_gradient(
 @njit(cache=True)
 def icp_refine(
     nearest_xy: np.ndarray,
+    nearest_bn: np.ndarray,
     ox: float,
     oy: float,
     res: float,
@@ -94,12 +96,19 @@ def icp_refine(
     """Point-to-line ICP by Gauss-Newton with Huber weights.
 
     Residual of point ``k``: ``n_k . (p_k - q_k)``, with ``p_k`` the scan point in
-    the map, ``q_k`` the mean return of the nearest occupied cell (read from
-    ``nearest_xy``) and ``n_k`` the scan's surface normal there (zero = unused).
-    Motion along a wall leaves the residual unchanged, so the end of a mapped
-    wall does not pull the scan back (no drag in corridors).
+    the map, ``n_k`` the scan's surface normal there (zero = unused, oriented
+    towards the sensor) and ``q_k`` the mean return *of the same face direction*
+    near the nearest occupied cell (``nearest_bn`` (rows, cols, B, 2), NaN = no such
+    face: the point is left out); with an empty ``nearest_bn`` (shape (0, 0, B, 2))
+    the cell's plain mean return (``nearest_xy``). Motion along a wall leaves the
+    residual unchanged, so the end of a mapped wall does not pull the scan back (no
+    drag in corridors), and a face seen for the first time is not paired with the
+    other face of its corner (no drag at door jambs and furniture).
     """
     n_rows, n_cols = nearest_xy.shape[0], nearest_xy.shape[1]
+    by_normal = nearest_bn.shape[0] == n_rows and nearest_bn.shape[1] == n_cols
+    n_bins = nearest_bn.shape[2]
+    bin_w = 2.0 * np.pi / n_bins
     x0, y0, t0 = pose[0], pose[1], pose[2]
     n = pts.shape[0]
     for _ in range(iterations):
@@ -116,14 +125,19 @@ def icp_refine(
             j = int(np.floor((px - ox) / res))
             if i < 0 or i >= n_rows or j < 0 or j >= n_cols:
                 continue
-            qx = nearest_xy[i, j, 0]
-            qy = nearest_xy[i, j, 1]
+            nx = c * normals[k, 0] - s * normals[k, 1]
+            ny = s * normals[k, 0] + c * normals[k, 1]
+            if by_normal:
+                b = int(np.floor((np.arctan2(ny, nx) + 0.5 * bin_w) / bin_w)) % n_bins
+                qx = nearest_bn[i, j, b, 0]
+                qy = nearest_bn[i, j, b, 1]
+            else:
+                qx = nearest_xy[i, j, 0]
+                qy = nearest_xy[i, j, 1]
             if not (np.isfinite(qx) and np.isfinite(qy)):
                 continue
             if np.hypot(px - qx, py - qy) >= outlier:
                 continue
-            nx = c * normals[k, 0] - s * normals[k, 1]
-            ny = s * normals[k, 0] + c * normals[k, 1]
             r = nx * (px - qx) + ny * (py - qy)
             w = 1.0 if abs(r) <= huber else huber / abs(r)
             # d p / d theta = (-s sx - c sy, c sx - s sy); n rotates too, but the
@@ -195,3 +209,67 @@ def field_from_transform(
                 nearest[r, c, 0] = ox + (cc + 0.5) * resolution_m
                 nearest[r, c, 1] = oy + (rr + 0.5) * resolution_m
     return d, lik, nearest
+
+
+@njit(cache=True)
+def nearest_by_normal(
+    dist_cells: np.ndarray,
+    max_cells: float,
+    ir: np.ndarray,
+    ic: np.ndarray,
+    occupied: np.ndarray,
+    bin_n: np.ndarray,
+    bin_sum: np.ndarray,
+    resolution_m: float,
+    ox: float,
+    oy: float,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Per cell and face direction, the mean return of that face near the nearest
+    occupied cell: ``(rows, cols, B, 2)``, NaN where there is none.
+
+    ``ir``, ``ic`` (rows, cols) are the nearest occupied cell of each cell (the distance
+    transform's indices); ``bin_n`` (rows, cols, B) and ``bin_sum`` (rows, cols, B, 2)
+    the grid's returns per face direction. The face's mean is taken in the nearest
+    occupied cell, else in the occupied cell of its 3 x 3 neighbourhood whose mean of
+    that face lies nearest to the cell's centre (a corner's two faces often fall in
+    neighbouring cells). Cells farther than ``max_cells`` (``dist_cells``, the
+    distance transform) from every occupied cell are left NaN.
+    """
+    rows, cols = ir.shape
+    nb = bin_n.shape[2]
+    out = np.full((rows, cols, nb, 2), np.nan)
+    for r in range(rows):
+        yc = oy + (r + 0.5) * resolution_m
+        for c in range(cols):
+            if dist_cells[r, c] > max_cells:
+                continue
+            xc = ox + (c + 0.5) * resolution_m
+            rr, cc = ir[r, c], ic[r, c]
+            if not occupied[rr, cc]:
+                continue
+            for b in range(nb):
+                n = bin_n[rr, cc, b]
+                if n > 0:
+                    out[r, c, b, 0] = bin_sum[rr, cc, b, 0] / n
+                    out[r, c, b, 1] = bin_sum[rr, cc, b, 1] / n
+                    continue
+                best = np.inf
+                for dr in range(-1, 2):
+                    r2 = rr + dr
+                    if r2 < 0 or r2 >= rows:
+                        continue
+                    for dc in range(-1, 2):
+                        c2 = cc + dc
+                        if c2 < 0 or c2 >= cols or not occupied[r2, c2]:
+                            continue
+                        n2 = bin_n[r2, c2, b]
+                        if n2 <= 0:
+                            continue
+                        qx = bin_sum[r2, c2, b, 0] / n2
+                        qy = bin_sum[r2, c2, b, 1] / n2
+                        d = (qx - xc) ** 2 + (qy - yc) ** 2
+                        if d < best:
+                            best = d
+                            out[r, c, b, 0] = qx
+                            out[r, c, b, 1] = qy
+    return out

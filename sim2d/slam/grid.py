@@ -23,6 +23,7 @@ from scipy import ndimage
 
 from sim2d.scan import LaserScan
 from sim2d.slam._raycast import insert_beams
+from sim2d.slam.normals import N_NORMAL_BINS, normal_bins, surface_normals
 from workbench.errors import WorkbenchError
 
 __all__ = ["SensorModel", "OccupancyGrid", "rasterize_segments", "logit"]
@@ -127,6 +128,9 @@ class OccupancyGrid:
         self._stamp = np.zeros(self.log_odds.shape, dtype=np.int64)
         self._hit_sum = np.zeros(self.log_odds.shape + (2,), dtype=np.float64)
         self._hit_n = np.zeros(self.log_odds.shape, dtype=np.float64)
+        # the same per face direction (surface normal bin, sim2d.slam.normals)
+        self._bin_sum = np.zeros(self.log_odds.shape + (N_NORMAL_BINS, 2), dtype=np.float64)
+        self._bin_n = np.zeros(self.log_odds.shape + (N_NORMAL_BINS,), dtype=np.float64)
         self._scan_id = 0
         self.growable = bool(growable)
         self.grow_step_m = float(grow_step_m)
@@ -202,14 +206,38 @@ class OccupancyGrid:
         n = self._hit_n[..., None]
         return np.where(n > 0, self._hit_sum / np.maximum(n, 1.0), centres)
 
-    def add_hits(self, xy: np.ndarray) -> None:
-        """Record world points ``(K, 2)`` as returns for :meth:`hit_points` (outside: ignored)."""
+    def hit_points_by_normal(self) -> np.ndarray:
+        """Mean world position of the returns in each cell per face direction,
+        ``(rows, cols, N_NORMAL_BINS, 2)``, NaN where a cell has no return of that face.
+
+        Returns are binned by their surface normal (:func:`sim2d.slam.normals.normal_bins`,
+        oriented towards the sensor that saw them), so the two faces of a corner in one
+        cell keep separate means, each on its face.
+        """
+        n = self._bin_n[..., None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(n > 0, self._bin_sum / n, np.nan)
+
+    def add_hits(self, xy: np.ndarray, normals: np.ndarray | None = None) -> None:
+        """Record world points ``(K, 2)`` as returns for :meth:`hit_points` (outside: ignored).
+
+        With ``normals`` ``(K, 2)`` (unit surface normals towards the sensor, zero where
+        unknown) the returns are also recorded per face direction
+        (:meth:`hit_points_by_normal`).
+        """
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         rc = self.world_to_cell(xy)
         inside = self.contains(rc)
         rc, xy = rc[inside], xy[inside]
         np.add.at(self._hit_sum, (rc[:, 0], rc[:, 1]), xy)
         np.add.at(self._hit_n, (rc[:, 0], rc[:, 1]), 1.0)
+        if normals is None:
+            return
+        nrm = np.asarray(normals, dtype=float).reshape(-1, 2)[inside]
+        has = np.any(nrm != 0.0, axis=1)
+        rc, xy, b = rc[has], xy[has], normal_bins(nrm[has])
+        np.add.at(self._bin_sum, (rc[:, 0], rc[:, 1], b), xy)
+        np.add.at(self._bin_n, (rc[:, 0], rc[:, 1], b), 1.0)
 
     def copy(self) -> OccupancyGrid:
         """An independent copy."""
@@ -224,6 +252,8 @@ class OccupancyGrid:
         g.log_odds[...] = self.log_odds
         g._hit_sum[...] = self._hit_sum
         g._hit_n[...] = self._hit_n
+        g._bin_sum[...] = self._bin_sum
+        g._bin_n[...] = self._bin_n
         g.version = self.version
         return g
 
@@ -233,6 +263,8 @@ class OccupancyGrid:
         g.log_odds[...] = 0.0
         g._hit_sum[...] = 0.0
         g._hit_n[...] = 0.0
+        g._bin_sum[...] = 0.0
+        g._bin_n[...] = 0.0
         g.version = 0
         return g
 
@@ -281,6 +313,8 @@ class OccupancyGrid:
         self._stamp = np.pad(self._stamp, pads)
         self._hit_sum = np.pad(self._hit_sum, pads + ((0, 0),))
         self._hit_n = np.pad(self._hit_n, pads)
+        self._bin_sum = np.pad(self._bin_sum, pads + ((0, 0), (0, 0)))
+        self._bin_n = np.pad(self._bin_n, pads + ((0, 0),))
         self.origin_xy = self.origin_xy - self.resolution_m * np.array([pad_lo_c, pad_lo_r])
 
     def update(self, pose: np.ndarray, scan: LaserScan) -> None:
@@ -308,12 +342,18 @@ class OccupancyGrid:
         r = np.where(hit, ranges, free_r)[use]
         a = angles[use] + pose[2]
         end = np.stack([pose[0] + r * np.cos(a), pose[1] + r * np.sin(a)], axis=1)
-        self.insert_rays(pose[:2], end, hit[use])
+        h = hit[use]
+        normals = np.zeros_like(end)
+        normals[h] = surface_normals(end[h], origin_xy=pose[:2])[0]
+        self.insert_rays(pose[:2], end, h, normals=normals)
 
-    def insert_rays(self, origin_xy: np.ndarray, end_xy: np.ndarray, hit: np.ndarray) -> None:
+    def insert_rays(self, origin_xy: np.ndarray, end_xy: np.ndarray, hit: np.ndarray, *,
+                    normals: np.ndarray | None = None) -> None:
         """Integrate rays from ``origin_xy`` (2,) to ``end_xy`` (K, 2), world metres.
 
-        ``hit`` (K,) bool says which rays end on an obstacle (others only clear).
+        ``hit`` (K,) bool says which rays end on an obstacle (others only clear);
+        ``normals`` (K, 2), optional, the surface normals of the returns
+        (:meth:`add_hits`).
         """
         end_xy = np.asarray(end_xy, dtype=float).reshape(-1, 2)
         hit = np.asarray(hit, dtype=bool).reshape(-1)
@@ -332,7 +372,8 @@ class OccupancyGrid:
             np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1]), hit,
             logit(sm.p_miss), logit(sm.p_hit), logit(sm.p_min), logit(sm.p_max),
         )
-        self.add_hits(end_xy[hit])
+        self.add_hits(end_xy[hit], None if normals is None
+                      else np.asarray(normals, dtype=float).reshape(-1, 2)[hit])
         self.version += 1
 
 

@@ -34,9 +34,11 @@ from sim2d.slam._match_kernels import (
     bilinear_with_gradient,
     field_from_transform,
     icp_refine,
+    nearest_by_normal,
     score_shifts,
 )
 from sim2d.slam.grid import OccupancyGrid, logit
+from sim2d.slam.normals import N_NORMAL_BINS, surface_normals
 from sim2d.slam.se2 import wrap_angle
 from workbench.errors import WorkbenchError
 
@@ -59,7 +61,7 @@ class LikelihoodField:
         ``exp(-d^2 / (2 sigma^2))``, in [0, 1].
     nearest_xy : (rows, cols, 2) float ndarray
         World position (mean return, :meth:`OccupancyGrid.hit_points`) of the
-        occupied cell nearest to each cell, metres; used for sub-cell refinement.
+        occupied cell nearest to each cell, metres.
     known : (rows, cols) bool ndarray
         Observed cells, grown by two cells. Scan points predicted to fall outside
         are left out of the match: a wall not mapped yet must not pull the scan
@@ -69,6 +71,12 @@ class LikelihoodField:
         As the grid's.
     sigma_m : float
     max_distance_m : float
+    nearest_by_normal : (rows, cols, N_NORMAL_BINS, 2) float ndarray or None
+        Per face direction, the mean return of that face at (or beside) the
+        nearest occupied cell (:meth:`OccupancyGrid.hit_points_by_normal`), NaN where
+        there is none or the cell is farther than ``max_distance_m`` from every
+        occupied cell; what the sub-cell refinement pairs each scan point with, by
+        the direction of its own surface normal (:mod:`sim2d.slam.normals`).
     """
 
     distance_m: np.ndarray
@@ -79,6 +87,7 @@ class LikelihoodField:
     origin_xy: np.ndarray
     sigma_m: float
     max_distance_m: float
+    nearest_by_normal: np.ndarray | None = None
 
     @classmethod
     def from_grid(
@@ -98,6 +107,7 @@ class LikelihoodField:
         """
         origin = grid.origin_xy.copy()
         log_odds, hit_n, hit_sum = grid.log_odds, grid._hit_n, grid._hit_sum
+        bin_n, bin_sum = grid._bin_n, grid._bin_sum
         if center_xy is not None and half_width_m is not None:
             # Window first, threshold after: only the window's cells are touched.
             lo = grid.world_to_cell(np.asarray(center_xy, dtype=float) - half_width_m)
@@ -107,6 +117,7 @@ class LikelihoodField:
             if r1 > r0 and c1 > c0:
                 log_odds = log_odds[r0:r1, c0:c1]
                 hit_n, hit_sum = hit_n[r0:r1, c0:c1], hit_sum[r0:r1, c0:c1]
+                bin_n, bin_sum = bin_n[r0:r1, c0:c1], bin_sum[r0:r1, c0:c1]
                 origin = origin + grid.resolution_m * np.array([c0, r0])
         occ = log_odds > logit(occupied_threshold)
         known = log_odds != 0
@@ -116,14 +127,19 @@ class LikelihoodField:
             d, lik, nearest = field_from_transform(
                 dc, ir, ic, hit_n, hit_sum, float(grid.resolution_m), float(origin[0]),
                 float(origin[1]), float(sigma_m), float(max_distance_m))
+            by_normal = nearest_by_normal(dc, float(max_distance_m / grid.resolution_m), ir, ic,
+                                          occ, bin_n, bin_sum, float(grid.resolution_m),
+                                          float(origin[0]), float(origin[1]))
         else:
             d = np.full(occ.shape, max_distance_m)
             nearest = np.full(occ.shape + (2,), np.inf)
+            by_normal = np.full(occ.shape + (N_NORMAL_BINS, 2), np.nan)
             lik = np.exp(-0.5 * (d / sigma_m) ** 2).astype(np.float32)
         # Binary dilation by the 4-connected cross, twice (as ndimage.binary_dilation
         # with its default structure; OpenCV's is ~10x faster).
         known = cv2.dilate(known.view(np.uint8), _CROSS, iterations=2).view(bool)
-        return cls(d, lik, nearest, known, grid.resolution_m, origin, sigma_m, max_distance_m)
+        return cls(d, lik, nearest, known, grid.resolution_m, origin, sigma_m, max_distance_m,
+                   by_normal)
 
     def to_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Float cell coordinates ``(row_f, col_f)`` of world points ``(..., 2)``."""
@@ -295,7 +311,11 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     res = field.resolution_m
     normals, has_n = _scan_normals(pts)
     if opt.refine_iterations > 0:
-        pose = icp_refine(field.nearest_xy, float(field.origin_xy[0]), float(field.origin_xy[1]),
+        bn = field.nearest_by_normal
+        if bn is None:
+            bn = np.zeros((0, 0, N_NORMAL_BINS, 2))
+        pose = icp_refine(field.nearest_xy, bn, float(field.origin_xy[0]),
+                          float(field.origin_xy[1]),
                           res, np.ascontiguousarray(pts), np.ascontiguousarray(normals),
                           pose.astype(float), opt.refine_iterations, opt.huber_m,
                           opt.outlier_distance_m)
@@ -325,22 +345,13 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
 
 
 def _scan_normals(pts: np.ndarray, max_gap_m: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
-    """Unit surface normals ``(N, 2)`` from each point's neighbours in scan order.
+    """Unit surface normals ``(N, 2)`` from each point's neighbours in scan order,
+    pointing towards the sensor (:func:`sim2d.slam.normals.surface_normals`).
 
     Points whose neighbours are farther than ``max_gap_m`` (edges, sparse returns)
     get ``has_normal = False``.
     """
-    n = np.zeros_like(pts)
-    ok = np.zeros(len(pts), dtype=bool)
-    if len(pts) < 3:
-        return n, ok
-    t = pts[2:] - pts[:-2]
-    gap = np.maximum(np.hypot(*(pts[1:-1] - pts[:-2]).T), np.hypot(*(pts[2:] - pts[1:-1]).T))
-    norm = np.hypot(*t.T)
-    ok[1:-1] = (gap < max_gap_m) & (norm > 1e-9)
-    n[1:-1] = np.stack([-t[:, 1], t[:, 0]], axis=1) / np.maximum(norm, 1e-12)[:, None]
-    n[~ok] = 0.0
-    return n, ok
+    return surface_normals(pts, max_gap_m=max_gap_m)
 
 
 def _scan_constraint(pts: np.ndarray) -> float:

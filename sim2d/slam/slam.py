@@ -34,7 +34,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -46,7 +46,7 @@ from sim2d.slam.scan_matching import LikelihoodField, MatchOptions, MatchResult,
 from sim2d.slam.se2 import compose, relative, transform_points, wrap_angle
 from workbench.errors import WorkbenchError
 
-__all__ = ["SlamOptions", "Slam", "LoopClosure", "Keyframe"]
+__all__ = ["SlamOptions", "Slam", "LoopClosure", "Keyframe", "UnclosedLoop"]
 
 
 @dataclass(frozen=True)
@@ -75,11 +75,24 @@ class SlamOptions:
         odometry along directions the scan does not constrain (a corridor).
     match_sigma_floor_m, match_sigma_floor_rad : float
         Added to the match's standard deviations: its errors are systematic
-        (map built from its own estimates), not independent per point.
+        (map built from its own estimates), not independent per point. The heading
+        floor is small (0.003 rad): a larger one makes the filter lean on the wheel
+        odometry's heading, which drifts steadily (unequal wheel radii), and the
+        estimate then lags the truth by a seed-dependent few tenths of a degree
+        that every keyframe writes into the map (house seed 0, with per-face
+        matching: ATE 0.037 m at 0.01 rad, 0.019 m at 0.003 rad;
+        docs/slam_navigation.md).
     odometry_sigma_m, odometry_sigma_rad : float
         Standard deviation of the edge between consecutive keyframes.
     closure : MatchOptions
-        Wide window for loop-closure matching.
+        Wide window for loop-closure matching (the translation window is the
+        smallest a closure searches; see ``loop_max_window_m``).
+    loop_max_window_m : float
+        A scan closure searches a translation window of half-width
+        ``clip(gate, closure.linear_window_m, loop_max_window_m)``: as wide as the
+        drift gate allows, so a closure after a long loop (drift of a metre or more)
+        is found where it lies rather than matched partially at the window's edge,
+        capped to keep the search cheap and to bound the aliasing it admits.
     loop_search_radius_m : float
         Old keyframes nearer than this (in the current estimate) are candidates.
     loop_min_travel_m : float
@@ -102,7 +115,13 @@ class SlamOptions:
         Rebuild the grid after an optimisation only if some keyframe moved more
         than this (position plus 3.5 m x heading change, the LIDAR's reach).
     submap_keyframes : int
-        Keyframes either side of the matched one in a closure submap.
+        Keyframes either side of the matched one in a closure submap (at least).
+    submap_travel_m : float
+        ... and every keyframe within this much travel of it along the path, so a
+        submap covers the same stretch of the world wherever it is taken (the
+        keyframes of a turn on the spot all lie in one place: a submap of them
+        alone misses the walls a scan from a metre away sees, and the closure
+        fails its inlier test).
     landmark_track_gate_m : float
         A re-observation nearer than this to a recently seen landmark of the same
         identity is the same sighting (no closure).
@@ -133,13 +152,14 @@ class SlamOptions:
     motion_noise_floor_rad: float = 0.002
     match_covariance_scale: float = 4.0
     match_sigma_floor_m: float = 0.02
-    match_sigma_floor_rad: float = 0.01
+    match_sigma_floor_rad: float = 0.003
     odometry_sigma_m: float = 0.02
     odometry_sigma_rad: float = 0.01
     closure: MatchOptions = field(
         default_factory=lambda: MatchOptions(linear_window_m=0.8, angular_window_rad=0.3,
                                              angular_step_rad=0.01, coarse_factor=4)
     )
+    loop_max_window_m: float = 1.6
     loop_search_radius_m: float = 1.5
     loop_min_travel_m: float = 4.0
     loop_min_score: float = 0.75
@@ -152,6 +172,7 @@ class SlamOptions:
     loop_cooldown_keyframes: int = 10
     rebuild_shift_m: float = 0.025
     submap_keyframes: int = 6
+    submap_travel_m: float = 2.0
     landmark_track_gate_m: float = 0.6
     landmark_revisit_keyframes: int = 20
     landmark_agree_m: float = 0.2
@@ -161,10 +182,14 @@ class SlamOptions:
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "keyframe_distance_m", "keyframe_angle_rad",
-                     "odometry_sigma_m", "odometry_sigma_rad", "loop_search_radius_m"):
+                     "odometry_sigma_m", "odometry_sigma_rad", "loop_search_radius_m",
+                     "loop_max_window_m"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise WorkbenchError(f"SlamOptions: `{name}` must be > 0, got {v}")
+        if not (np.isfinite(self.submap_travel_m) and self.submap_travel_m >= 0):
+            raise WorkbenchError(f"SlamOptions: `submap_travel_m` must be >= 0, got "
+                                 f"{self.submap_travel_m}")
 
 
 @dataclass
@@ -192,6 +217,24 @@ class LoopClosure:
     reason: str
     correction_m: float = 0.0
     landmark_id: int | None = None
+
+
+@dataclass(frozen=True)
+class UnclosedLoop:
+    """Two keyframes near in the map but far apart in the pose graph
+    (:meth:`Slam.unclosed_loops`).
+
+    Attributes
+    ----------
+    i, j : int
+        Keyframes, ``i`` the newer.
+    distance_m : float
+        Their distance in the map, metres.
+    """
+
+    i: int
+    j: int
+    distance_m: float
 
 
 @dataclass
@@ -352,6 +395,64 @@ class Slam:
         """Optimised keyframe poses, ``(K, 3)``."""
         return self.graph.poses
 
+    def unclosed_loops(self, *, max_distance_m: float | None = None,
+                       min_graph_distance_m: float = 10.0) -> list[UnclosedLoop]:
+        """Places the map has twice but the pose graph does not know are one place.
+
+        Two keyframes whose optimised positions lie within ``max_distance_m`` (default
+        ``loop_search_radius_m``) of each other, while the shortest path between them
+        through the pose graph -- odometry edges weighted by their length, loop-closure
+        edges by nothing -- is longer than ``min_graph_distance_m``, are the two ends
+        of a loop that no closure joined: the drift accumulated along that path is
+        still in the map. Revisiting the place (active loop closing, Stachniss et al.
+        2004) gives the scan matcher another chance to join them.
+
+        Parameters
+        ----------
+        max_distance_m : float, optional
+            Largest distance between the two keyframes in the map, metres.
+        min_graph_distance_m : float
+            Shortest graph path above which the pair counts as not joined, metres.
+
+        Returns
+        -------
+        list of UnclosedLoop
+            One per newer keyframe ``i`` (with its nearest unjoined partner ``j``),
+            the oldest ``j`` first.
+        """
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+        from scipy.spatial import cKDTree
+
+        radius = self.options.loop_search_radius_m if max_distance_m is None else max_distance_m
+        if not (np.isfinite(radius) and radius > 0 and min_graph_distance_m > 0):
+            raise WorkbenchError("Slam.unclosed_loops: `max_distance_m` and "
+                                 "`min_graph_distance_m` must be > 0")
+        n = len(self.graph.nodes)
+        if n < 2:
+            return []
+        poses = self.graph.poses
+        pairs = cKDTree(poses[:, :2]).query_pairs(radius, output_type="ndarray")
+        if len(pairs) == 0:
+            return []
+        e = self.graph.edges
+        w = np.array([np.hypot(ed.z[0], ed.z[1]) + 0.1 * abs(ed.z[2])
+                      if ed.kind == "odometry" else 1e-6 for ed in e])
+        m = coo_matrix((w, ([ed.i for ed in e], [ed.j for ed in e])), shape=(n, n)).tocsr()
+        lo, hi = pairs.min(axis=1), pairs.max(axis=1)
+        src = np.unique(hi)
+        dist = dijkstra(m, directed=False, indices=src, limit=min_graph_distance_m)
+        row = np.searchsorted(src, hi)
+        gd = dist[row, lo]
+        far = gd > min_graph_distance_m
+        best: dict[int, UnclosedLoop] = {}
+        for a, b in zip(hi[far], lo[far]):
+            d_map = float(np.hypot(*(poses[a, :2] - poses[b, :2])))
+            cur = best.get(int(a))
+            if cur is None or d_map < cur.distance_m:
+                best[int(a)] = UnclosedLoop(int(a), int(b), d_map)
+        return sorted(best.values(), key=lambda u: (u.j, u.i))
+
     def landmarks(self) -> list[Landmark]:
         """Mapped landmarks (with at least one observation), world positions current."""
         self.landmark_map.refresh(self.graph.poses)
@@ -387,10 +488,17 @@ class Slam:
         self.grid.update(self._pose, scan)
 
     def _submap(self, j: int) -> OccupancyGrid:
-        """Grid of keyframes ``j +- submap_keyframes`` at their current poses."""
+        """Grid of keyframes ``j +- submap_keyframes`` and those within ``submap_travel_m``
+        of travel of ``j``, at their current poses."""
         opt = self.options
         lo = max(0, j - opt.submap_keyframes)
         hi = min(len(self.keyframes), j + opt.submap_keyframes + 1)
+        t_j = self.keyframes[j].travelled_m
+        while lo > 0 and t_j - self.keyframes[lo - 1].travelled_m <= opt.submap_travel_m:
+            lo -= 1
+        while (hi < len(self.keyframes)
+               and self.keyframes[hi].travelled_m - t_j <= opt.submap_travel_m):
+            hi += 1
         centre = self.graph.nodes[self.keyframes[j].index][:2]
         g = OccupancyGrid(resolution_m=opt.resolution_m, origin_xy=tuple(centre - 4.0),
                           shape=(160, 160))
@@ -410,12 +518,17 @@ class Slam:
         opt = self.options
         kf_i = self.keyframes[i]
         current = self.graph.nodes[kf_i.index]
-        m = match_scan(LikelihoodField.from_grid(self._submap(j)), kf_i.scan.points(), guess,
-                       options=opt.closure)
-        correction = float(np.hypot(*(m.pose[:2] - current[:2])))
         travel = min(kf_i.travelled_m - self.keyframes[j].travelled_m,
                      kf_i.travelled_m - self._travel_at_last_closure)
         gate = opt.loop_gate_base_m + opt.loop_gate_drift_fraction * travel
+        match_opt = opt.closure
+        if expect_tol_m is None:  # a scan closure: search as far as the drift can reach
+            window = float(np.clip(gate, opt.closure.linear_window_m,
+                                   max(opt.loop_max_window_m, opt.closure.linear_window_m)))
+            match_opt = replace(opt.closure, linear_window_m=window)
+        m = match_scan(LikelihoodField.from_grid(self._submap(j)), kf_i.scan.points(), guess,
+                       options=match_opt)
+        correction = float(np.hypot(*(m.pose[:2] - current[:2])))
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(m.covariance[:2, :2]).max(), 0.0)))
         checks = [
             (m.ok, "too few points"),
