@@ -10,6 +10,7 @@ angular error; horizon error over the image height; AUC up to 0.25).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -171,9 +172,11 @@ def cross_validate_layout(samples: Sequence, *, folds: int = 5,
         if on_final is not None:
             on_final(final)
     rows = [None] * len(samples)
+    # the fold models are only tested: fit the re-estimation stage only if it is used
+    fold_train = dataclasses.replace(train, reestimate=train.reestimate and options.reestimate)
     for k in range(folds):
         trn = [p for i, p in enumerate(prepared) if i % folds != k and p is not None]
-        model = fit_model(trn, options=options, train=train, log=log)
+        model = fit_model(trn, options=options, train=fold_train, log=log)
         for i in range(k, len(samples), folds):
             name, image, fields, _ = samples[i]
             r = recover(image, model=model)

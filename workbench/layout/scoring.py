@@ -330,13 +330,18 @@ def train_scorer(features: list, losses: list, *, c: float = 1.0, epochs: int = 
     ScorerFit
     """
     gen = np.random.default_rng(rng)
+    if len(features) == 0 or len(features) != len(losses):
+        raise ValueError(f"need one loss array per feature array and at least one image, got "
+                         f"{len(features)} feature and {len(losses)} loss arrays")
     features = [expand_features(f, feature_set) for f in features]
     allf = np.concatenate(features, 0).astype(np.float64)
     mean = allf.mean(0)
     # a floor on the scale: a feature nearly constant in training must not explode at test
     std = np.maximum(allf.std(0), 0.02)
+    del allf
     feats = [((f - mean) / std).astype(np.float64) for f in features]
-    d = allf.shape[1]
+    del features
+    d = len(mean)
     w = gen.normal(scale=1e-3, size=d)
     m1 = np.zeros(d)
     m2 = np.zeros(d)

@@ -9,6 +9,8 @@
    fit on themselves: they come from ``inner_folds``-fold cross-fitting.
 4. Candidates are generated per image, their features computed, their Hedau loss
    taken against the ground-truth ``fields`` map, and a structured SVM is fit.
+   By default 300 candidates per image take part (the 30 lowest-loss and random
+   others); ``candidates_per_image=0`` uses all 4096.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import cv2
 import numpy as np
 
 from workbench.errors import WorkbenchError
-from workbench.layout.candidates import generate_candidates, label_grid
+from workbench.layout.candidates import candidate_features_fast, generate_candidates, label_grid
 from workbench.layout.lines import detect_lines
 from workbench.layout.model_io import LayoutModel
 from workbench.layout.options import LayoutOptions
@@ -34,7 +36,6 @@ from workbench.layout.recover import (
 )
 from workbench.layout.scoring import (
     ScorerFit,
-    candidate_features,
     grid_channels,
     grid_points,
     hedau_loss,
@@ -68,7 +69,12 @@ class TrainOptions:
         trees on their own training images (cheaper, but over-confident). Default 1.
     candidates_per_image : int
         Candidates kept per image for the scorer: the 30 lowest-loss plus random
-        ones (default 300).
+        ones up to N (default 300). 0 keeps all of them (4096 with the default 7
+        rays per side), so the structured SVM's loss-augmented argmax runs over
+        the set the recovery ranks; measured worse on Hedau (5-fold CV, folds
+        0 / 1 / 2: 17.11 / 15.79 / 24.54 % with 300, 16.61 / 17.43 / 25.36 % with
+        all; docs/layout.md), so not the default. Training memory then grows to
+        ~1.5 GB for 209 images.
     svm_c, svm_epochs : float, int
         Structured SVM loss weight (default 1.0; 10.0 before, 0.2 points worse in
         5-fold CV on Hedau) and epochs (default 300).
@@ -111,14 +117,18 @@ class PreparedImage:
     region_w : list of (R_s,) ndarrays
         Region weights (area x purity).
     ctx : SurfaceContext
-    cand_labels : (C, P) uint8 ndarray
-        Grid labels of the kept candidates.
+    cand_labels : (C, P) uint8 ndarray or None
+        Grid labels of the kept candidates; None when all are kept (they would
+        take 12 MB per image): then the features come from ``cand_params``.
     cand_loss : (C,) ndarray
         Their Hedau loss.
     vp_image : (3, 3) ndarray or None
         Vanishing points in input pixels (needed by the re-estimation stage).
     size : (int, int) or None
         Input ``(width, height)``.
+    cand_params : (C, 4) ndarray or None
+        Ray offsets of the kept candidates (their features are computed from
+        them with the fused kernel at training time).
     """
 
     name: str
@@ -130,6 +140,21 @@ class PreparedImage:
     cand_loss: np.ndarray
     vp_image: np.ndarray | None = None
     size: tuple | None = None
+    cand_params: np.ndarray | None = None
+
+    def candidate_features(self, channels: np.ndarray, options: LayoutOptions) -> np.ndarray:
+        """(C, n_features()) features of the kept candidates on :func:`grid_channels` output."""
+        from workbench.layout.scoring import candidate_features, n_features
+
+        shape = (options.scoring.grid_h, options.scoring.grid_w)
+        if self.cand_labels is not None:  # the labels path: the same bits as before
+            return candidate_features(self.cand_labels, channels, shape)
+        xy = grid_points(self.size[0], self.size[1], options.scoring)
+        out = np.empty((len(self.cand_params), n_features()), np.float32)
+        for i in range(0, len(self.cand_params), options.scoring.chunk):
+            out[i:i + options.scoring.chunk] = candidate_features_fast(
+                self.vp_image, self.cand_params[i:i + options.scoring.chunk], xy, channels, shape)
+        return out
 
 
 def _gt_grid(fields: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -142,7 +167,11 @@ def _gt_grid(fields: np.ndarray, xy: np.ndarray) -> np.ndarray:
 def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
                   options: LayoutOptions, n_keep: int, rng: np.random.Generator,
                   name: str = "") -> PreparedImage | None:
-    """Compute the model-independent training data of one image (None if no VPs)."""
+    """Compute the model-independent training data of one image (None if no VPs).
+
+    ``n_keep`` <= 0 keeps every candidate; otherwise the 30 lowest-loss ones plus
+    random others up to ``n_keep``.
+    """
     h, w = image.shape[:2]
     segs = detect_lines(image, options=options.lines)
     vps = estimate_vanishing_points(segs.segments, (h, w), options=options.vanishing)
@@ -169,13 +198,18 @@ def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
         labs.append(lab)
     loss = np.concatenate(losses)
     lab = np.concatenate(labs)
-    best = np.argsort(loss)[:30]
-    rest = np.setdiff1d(np.arange(len(loss)), best)
-    pick = rng.choice(rest, size=min(len(rest), max(0, n_keep - len(best))), replace=False)
-    keep = np.concatenate([best, pick])
+    if n_keep <= 0 or n_keep >= len(loss):
+        keep = np.arange(len(loss))
+    else:
+        best = np.argsort(loss)[:30]
+        rest = np.setdiff1d(np.arange(len(loss)), best)
+        pick = rng.choice(rest, size=min(len(rest), max(0, n_keep - len(best))), replace=False)
+        keep = np.concatenate([best, pick])
     ctx.pixel_features = None  # region features are kept instead (memory)
     ctx.segmentations = [s.astype(np.int32) for s in ctx.segmentations]
-    return PreparedImage(name, rx, ry, rw, ctx, lab[keep], loss[keep], vps.vp_image, (w, h))
+    labels_kept = None if len(keep) == len(loss) else lab[keep]
+    return PreparedImage(name, rx, ry, rw, ctx, labels_kept, loss[keep], vps.vp_image, (w, h),
+                         cands.params[keep].copy())
 
 
 def fit_surface(prepared: Sequence[PreparedImage], options: TrainOptions,
@@ -242,8 +276,7 @@ def fit_model(prepared: Sequence[PreparedImage], *, options: LayoutOptions,
         conf = surface_confidences(p.ctx, model_k, p.region_x)
         confs.append(conf)
         ch = grid_channels(conf, p.ctx.line_maps, options.scoring)
-        feats.append(candidate_features(p.cand_labels, ch,
-                                        (options.scoring.grid_h, options.scoring.grid_w)))
+        feats.append(p.candidate_features(ch, options))
         losses.append(p.cand_loss)
     t = time.perf_counter()
     scorer = train_scorer(feats, losses, c=train.svm_c, epochs=train.svm_epochs, rng=train.rng,
@@ -292,8 +325,7 @@ def _fit_reestimation(prepared, confs, scorer, inner, folds, *, options, train, 
         m = LayoutModel(inner2[k], _dummy_scorer(), options)
         conf2 = surface_confidences(p.ctx, m, rx)
         ch = grid_channels(conf2, p.ctx.line_maps, options.scoring)
-        feats.append(candidate_features(p.cand_labels, ch,
-                                        (options.scoring.grid_h, options.scoring.grid_w)))
+        feats.append(p.candidate_features(ch, options))
     scorer2 = train_scorer(feats, [p.cand_loss for p in prepared], c=train.svm_c,
                            epochs=train.svm_epochs, rng=train.rng, feature_set=train.feature_set)
     log(f"re-estimation: trees + scorer {time.perf_counter() - t:.1f} s, train loss "
