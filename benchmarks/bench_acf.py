@@ -99,6 +99,66 @@ def best_time(fn, repeats: int, *, cpu: bool = False) -> float:
     return min(ts)
 
 
+def stage_profile(det, image: np.ndarray, repeats: int) -> dict[str, float]:
+    """Best CPU milliseconds of each stage of ``det.detect(image)`` (``raw`` mode).
+
+    Stages: the channels of each exact octave (image resize + ``compute_channels``),
+    the approximated levels (the rest of ``chns_pyramid``: resampling, power law,
+    smoothing, padding), the window scan of all aspect models (``scan_pyramid_models``),
+    the box regression of the windows that passed, and calibration + NMS + boxes
+    (the rest of ``detect_pyramid``). Each is timed on its own, so the sum is close
+    to, not equal to, the time of one ``detect``.
+    """
+    from workbench.acf.channels import compute_channels
+    from workbench.acf.detect import scan_pyramid_models
+    from workbench.acf.pyramid import pyramid_scales
+
+    o = det.options
+    prep, extra, conf = det.prepare(image, np.zeros(image.shape[:2], np.uint8)
+                                    if det.prior != "raw" else None)
+    h, w = prep.shape[:2]
+    cpu = {}
+    _, shw = pyramid_scales((h, w), det.min_ds, shrink=o.channels.shrink,
+                            n_per_oct=o.pyramid.n_per_oct, n_oct_up=o.pyramid.n_oct_up)
+    pyr = det.pyramid(prep, extra)
+    t_exact = 0.0
+    for i in np.nonzero(pyr.exact)[0]:
+        hs, ws = int(round(shw[i, 0] * h)), int(round(shw[i, 1] * w))
+
+        def chans(hs=hs, ws=ws):
+            im = prep if (hs, ws) == (h, w) else cv2.resize(
+                prep, (ws, hs), interpolation=cv2.INTER_AREA if hs < h else cv2.INTER_LINEAR)
+            ex = None if extra is None else cv2.resize(np.asarray(extra, np.float32), (ws, hs))
+            compute_channels(im, options=o.channels, extra=ex)
+
+        t = best_time(chans, repeats, cpu=True)
+        cpu[f"channels, exact level {i} ({ws}x{hs})"] = t
+        t_exact += t
+    t_pyr = best_time(lambda: det.pyramid(prep, extra), repeats, cpu=True)
+    cpu[f"approximated levels ({int((~pyr.exact).sum())}: resample, power law, smooth, pad)"] \
+        = max(t_pyr - t_exact, 0.0)
+    cache: dict = {}
+    scans = scan_pyramid_models(pyr, det.models, stride=o.stride, casc_thr=o.casc_thr,
+                                cache=cache)
+    cpu[f"window scan, {len(det.models)} aspect models ({sum(len(m.trees.hs) for m in det.models)}"
+        " trees)"] = best_time(lambda: scan_pyramid_models(
+            pyr, det.models, stride=o.stride, casc_thr=o.casc_thr, cache=cache), repeats,
+            cpu=True)
+
+    def regress():
+        for m, (b, _, where) in zip(det.models, scans, strict=True):
+            if m.regressor is not None and len(b):
+                m.regressor.refine(pyr, m.spec, b, where)
+
+    t_reg = best_time(regress, repeats, cpu=True)
+    n_win = sum(len(s) for _, s, _ in scans)
+    cpu[f"box regression ({n_win} windows passed the cascade)"] = t_reg
+    t_dp = best_time(lambda: det.detect_pyramid(pyr, conf=conf), repeats, cpu=True)
+    scan_key = next(k for k in cpu if k.startswith("window scan"))
+    cpu["calibration, NMS, boxes (per class)"] = max(t_dp - cpu[scan_key] - t_reg, 0.0)
+    return {k: v * 1e3 for k, v in cpu.items()}
+
+
 def _cv_report(args, opts, nw, t0: float) -> int:
     """k-fold CV of one class (``--folds``, 2 by default): AP VOC / COCO, LAMR, recall at
     IoU 0.5 and 0.3, with and without box regression (the same trained detectors)."""
@@ -201,6 +261,11 @@ def main() -> int:
     c_pyr = best_time(lambda: det.pyramid(prep, extra), args.repeats, cpu=True)
     print(f"  ACF detect: {t_acf * 1e3:.1f} ms wall, {c_acf * 1e3:.1f} ms CPU "
           f"(pyramid {t_pyr * 1e3:.1f} ms wall, {c_pyr * 1e3:.1f} ms CPU)")
+    stages = stage_profile(det, image, args.repeats)
+    total = sum(stages.values())
+    print(f"  stages (CPU ms, share of their sum {total:.1f} ms):")
+    for k, v in stages.items():
+        print(f"    {v:6.2f} ms {100 * v / total:5.1f} %  {k}")
     one = det.classes[0]
     det_one = replace(det, classes=[one], models=[m for m in det.models if m.spec.label == one])
     c_one = best_time(lambda: det_one.detect(image), args.repeats, cpu=True)

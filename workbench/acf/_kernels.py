@@ -91,20 +91,28 @@ def window_features(chns, rows, cols, mh, mw):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step,
-                      casc_thr):  # pragma: no cover - compiled
+def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_thr,
+                      n_dense=2):  # pragma: no cover - compiled
     """:func:`scan_level` of several models on one level, tree by tree.
 
     The trees of all models are concatenated; model ``m`` owns trees
     ``t_start[m]:t_start[m + 1]``. A node feature is given as (channel, row, col)
     in the window (``fc, fr, fq``). Instead of running each window through its
-    trees (depth first), each tree runs over all windows still alive (breadth
-    first): a tree's offsets, thresholds and leaves stay in registers, the root
-    features of neighbouring windows are neighbours in memory, and the windows
-    rejected by the soft cascade are compacted away after each tree. Scores are
-    summed in tree order in float32 and a window is dropped as soon as its running
-    score is ``<= casc_thr``, as in :func:`scan_level`: the same windows and scores
-    bit for bit, in the same (row-major) order.
+    trees (depth first), each tree runs over the windows still alive (breadth
+    first), in two phases:
+
+    1. *dense*: the first ``n_dense`` trees over every window of a row of windows,
+       their features read as contiguous runs of the channels (the loop vectorises;
+       a window rejected by the first tree keeps being scored but is no longer alive),
+       then the survivors of the row are appended to a list;
+    2. *sparse*: each further tree over the list, without branches (the three node
+       features are all read, the leaf chosen by selects), then the list compacted.
+
+    Scores are summed in tree order in float32 and a window is dropped as soon as its
+    running score is ``<= casc_thr``, as in :func:`scan_level`: the same windows and
+    scores bit for bit, in the same (row-major) order (tested). Offsets are unsigned
+    so that the compiled indexing needs no negative-index wrap-around (which blocks
+    vectorisation).
 
     Parameters
     ----------
@@ -115,6 +123,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step,
     mh, mw : (M,) int64, window sizes in cells
     step : int, window step in cells
     casc_thr : float, soft-cascade threshold
+    n_dense : int, trees evaluated on every window before the survivors are listed
 
     Returns
     -------
@@ -124,6 +133,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step,
     hw = h * w
     flat = chns.reshape(-1)
     n_m = t_start.shape[0] - 1
+    thr = np.float32(casc_thr)
     n_max = 0
     for m in range(n_m):
         n_r = (h - mh[m]) // step + 1
@@ -134,49 +144,92 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step,
     rows = np.empty(n_max, np.int64)
     cols = np.empty(n_max, np.int64)
     scores = np.empty(n_max, np.float32)
-    base = np.empty(n_max, np.int64)
+    base = np.empty(n_max, np.uint64)
     score = np.empty(n_max, np.float32)
+    vals = np.empty(n_max, np.float32)
+    srow = np.empty(w, np.float32)
+    arow = np.empty(w, np.uint8)
     n_out = 0
     for m in range(n_m):
         n_r = (h - mh[m]) // step + 1
         n_c = (w - mw[m]) // step + 1
         if n_r <= 0 or n_c <= 0:
             continue
+        t_a = t_start[m]
+        t_b = t_start[m + 1]
+        n_d = min(n_dense, t_b - t_a)
         n = 0
-        for i in range(n_r):
+        for i in range(n_r):  # phase 1: dense rows of windows
+            rb = i * step * w
             for j in range(n_c):
-                base[n] = i * step * w + j * step
-                score[n] = 0.0
-                n += 1
-        for t in range(t_start[m], t_start[m + 1]):
-            o0 = fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0]
-            o1 = fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1]
-            o2 = fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2]
-            t0 = thrs[t, 0]
-            t1 = thrs[t, 1]
-            t2 = thrs[t, 2]
+                srow[j] = 0.0
+                arow[j] = 1
+            for t in range(t_a, t_a + n_d):
+                o0 = fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0] + rb
+                o1 = fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1] + rb
+                o2 = fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2] + rb
+                ta = thrs[t, 0]
+                tb = thrs[t, 1]
+                tc = thrs[t, 2]
+                h0 = hs[t, 0]
+                h1 = hs[t, 1]
+                h2 = hs[t, 2]
+                h3 = hs[t, 3]
+                span = (n_c - 1) * step + 1
+                r0 = flat[o0:o0 + span]
+                r1 = flat[o1:o1 + span]
+                r2 = flat[o2:o2 + span]
+                if step == 1:  # the default (stride 4 = shrink): contiguous runs
+                    for j in range(n_c):
+                        f0 = r0[j]
+                        va = h0 if r1[j] < tb else h1
+                        vb = h2 if r2[j] < tc else h3
+                        s = srow[j] + (va if f0 < ta else vb)
+                        srow[j] = s
+                        arow[j] = arow[j] & (s > thr)
+                else:
+                    for j in range(n_c):
+                        f0 = r0[j * step]
+                        va = h0 if r1[j * step] < tb else h1
+                        vb = h2 if r2[j * step] < tc else h3
+                        s = srow[j] + (va if f0 < ta else vb)
+                        srow[j] = s
+                        arow[j] = arow[j] & (s > thr)
+            for j in range(n_c):
+                base[n] = np.uint64(rb + j * step)
+                score[n] = srow[j]
+                n += arow[j]
+        for t in range(t_a + n_d, t_b):  # phase 2: the list of survivors
+            if n == 0:
+                break
+            u0 = np.uint64(fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0])
+            u1 = np.uint64(fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1])
+            u2 = np.uint64(fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2])
+            ta = thrs[t, 0]
+            tb = thrs[t, 1]
+            tc = thrs[t, 2]
             h0 = hs[t, 0]
             h1 = hs[t, 1]
             h2 = hs[t, 2]
             h3 = hs[t, 3]
-            k = 0
             for q in range(n):
                 b = base[q]
-                if flat[b + o0] < t0:
-                    v = h0 if flat[b + o1] < t1 else h1
-                else:
-                    v = h2 if flat[b + o2] < t2 else h3
-                s = score[q] + v
-                base[k] = b
+                f0 = flat[b + u0]
+                va = h0 if flat[b + u1] < tb else h1
+                vb = h2 if flat[b + u2] < tc else h3
+                vals[q] = score[q] + (va if f0 < ta else vb)
+            k = 0
+            for q in range(n):
+                s = vals[q]
+                base[k] = base[q]
                 score[k] = s
-                k += s > casc_thr
+                k += s > thr
             n = k
-            if n == 0:
-                break
         for q in range(n):
+            bq = np.int64(base[q])
             mods[n_out] = m
-            rows[n_out] = (base[q] // w)
-            cols[n_out] = base[q] % w
+            rows[n_out] = bq // w
+            cols[n_out] = bq % w
             scores[n_out] = score[q]
             n_out += 1
     return mods[:n_out], rows[:n_out], cols[:n_out], scores[:n_out]

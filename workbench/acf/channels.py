@@ -224,71 +224,96 @@ def aggregate(channels: np.ndarray, shrink: int) -> np.ndarray:
     return cv2.resize(c, (w, h), interpolation=cv2.INTER_AREA).reshape(h, w, -1)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _strongest(rc, ra, rb, x0, x, x1):  # pragma: no cover - compiled
+    """Magnitude and (gx, gy) (flipped to the upper half plane) of the strongest channel.
+
+    ``rc, ra, rb``: rows y, y - 1 and y + 1 (clamped) of an (H, W, 3) image; ``x0, x1``:
+    the columns x - 1 and x + 1 (clamped). The float32 expressions of
+    :func:`_grad_kernel`, the strongest channel chosen by selects.
+    """
+    half = np.float32(0.5)
+    gx0 = (rc[x1, 0] - rc[x0, 0]) * half
+    gy0 = (rb[x, 0] - ra[x, 0]) * half
+    gx1 = (rc[x1, 1] - rc[x0, 1]) * half
+    gy1 = (rb[x, 1] - ra[x, 1]) * half
+    gx2 = (rc[x1, 2] - rc[x0, 2]) * half
+    gy2 = (rb[x, 2] - ra[x, 2]) * half
+    m0 = gx0 * gx0 + gy0 * gy0
+    m1 = gx1 * gx1 + gy1 * gy1
+    m2 = gx2 * gx2 + gy2 * gy2
+    best = m0
+    bx = gx0
+    by = gy0
+    c1 = m1 > best
+    best = m1 if c1 else best
+    bx = gx1 if c1 else bx
+    by = gy1 if c1 else by
+    c2 = m2 > best
+    best = m2 if c2 else best
+    bx = gx2 if c2 else bx
+    by = gy2 if c2 else by
+    flip = (by < 0) | ((by == 0) & (bx < 0))
+    return np.sqrt(best), (-bx if flip else bx), (-by if flip else by)
+
+
 @njit(cache=True, nogil=True)
 def _mag_bins_kernel(luv, n_orients):  # pragma: no cover - compiled
     """Magnitude and orientation bin of :func:`_grad_kernel` without (gx, gy).
 
-    The same float32 expressions, with the strongest channel chosen by selects and
-    the bins counted as the boundaries passed (the first failing test of the while
-    loop of :func:`_grad_kernel`), so that the bytes are equal (tested) without
-    data-dependent branches.
+    The same float32 expressions (:func:`_strongest`), and the bins counted as the
+    boundaries passed (the first failing test of the while loop of
+    :func:`_grad_kernel`), so that the bytes are equal (tested). Written to
+    vectorise: the interior columns without clamping, the bins one boundary at a
+    time over a whole row.
     """
     h, w, _ = luv.shape
     mag = np.empty((h, w), np.float32)
     bins = np.empty((h, w), np.int8)
     cs, sn = _bin_boundaries(n_orients)
-    half = np.float32(0.5)
     bxs = np.empty(w, np.float32)
     bys = np.empty(w, np.float32)
+    alive = np.empty(w, np.int8)
+    count = np.empty(w, np.int8)
     for y in range(h):
-        y0 = max(y - 1, 0)
-        y1 = min(y + 1, h - 1)
-        ra = luv[y0]
-        rb = luv[y1]
+        ra = luv[max(y - 1, 0)]
+        rb = luv[min(y + 1, h - 1)]
         rc = luv[y]
+        mrow = mag[y]
+        for x in range(1, w - 1):
+            m, bx, by = _strongest(rc, ra, rb, x - 1, x, x + 1)
+            mrow[x] = m
+            bxs[x] = bx
+            bys[x] = by
+        for x in (0, w - 1):
+            m, bx, by = _strongest(rc, ra, rb, max(x - 1, 0), x, min(x + 1, w - 1))
+            mrow[x] = m
+            bxs[x] = bx
+            bys[x] = by
         for x in range(w):
-            x0 = max(x - 1, 0)
-            x1 = min(x + 1, w - 1)
-            gx0 = (rc[x1, 0] - rc[x0, 0]) * half
-            gy0 = (rb[x, 0] - ra[x, 0]) * half
-            gx1 = (rc[x1, 1] - rc[x0, 1]) * half
-            gy1 = (rb[x, 1] - ra[x, 1]) * half
-            gx2 = (rc[x1, 2] - rc[x0, 2]) * half
-            gy2 = (rb[x, 2] - ra[x, 2]) * half
-            m0 = gx0 * gx0 + gy0 * gy0
-            m1 = gx1 * gx1 + gy1 * gy1
-            m2 = gx2 * gx2 + gy2 * gy2
-            best = m0
-            bx = gx0
-            by = gy0
-            c1 = m1 > best
-            best = m1 if c1 else best
-            bx = gx1 if c1 else bx
-            by = gy1 if c1 else by
-            c2 = m2 > best
-            best = m2 if c2 else best
-            bx = gx2 if c2 else bx
-            by = gy2 if c2 else by
-            mag[y, x] = np.sqrt(best)
-            flip = by < 0 or (by == 0 and bx < 0)
-            bxs[x] = -bx if flip else bx
-            bys[x] = -by if flip else by
+            alive[x] = 1
+            count[x] = 0
+        for kk in range(1, n_orients):  # leading boundaries passed
+            c = cs[kk]
+            s = sn[kk]
+            for x in range(w):
+                a = alive[x] & np.int8(c * bys[x] - s * bxs[x] >= 0)
+                alive[x] = a
+                count[x] += a
+        brow = bins[y]
         for x in range(w):
-            bx = bxs[x]
-            by = bys[x]
-            k = 0  # leading boundaries passed
-            alive = 1
-            for kk in range(1, n_orients):
-                alive &= np.int64(cs[kk] * by - sn[kk] * bx >= 0)
-                k += alive
-            bins[y, x] = k
+            brow[x] = count[x]
     return mag, bins
 
 
 @njit(cache=True, nogil=True)
-def _aggregate_gradients(mag, bins, shrink, n_orients, out):  # pragma: no cover - compiled
-    """Sum the (normalised) magnitude, whole and split by orientation bin, over
+def _aggregate_gradients(mag, norm, norm_const, bins, shrink, n_orients,
+                         out):  # pragma: no cover - compiled
+    """Sum the normalised magnitude, whole and split by orientation bin, over
     ``shrink x shrink`` blocks into ``out (1 + n_orients, h, w)``.
+
+    The magnitude is normalised on the fly, ``mag / (norm + norm_const)`` in float32
+    as numpy computes it; an empty ``norm`` (``norm_rad`` 0) leaves it as is.
 
     Each block is summed row by row (each row left to right, then the rows top to
     bottom) and scaled by ``1 / shrink^2`` in float32: the arithmetic of OpenCV's
@@ -298,6 +323,7 @@ def _aggregate_gradients(mag, bins, shrink, n_orients, out):  # pragma: no cover
     """
     _, h, w = out.shape
     scale = np.float32(1.0 / (shrink * shrink))
+    normalise = norm.shape[0] > 0
     n_k = n_orients + 1
     acc = np.zeros((w, n_k), np.float32)
     row = np.zeros((w, n_k), np.float32)
@@ -309,7 +335,7 @@ def _aggregate_gradients(mag, bins, shrink, n_orients, out):  # pragma: no cover
             for j in range(w):
                 for sx in range(shrink):
                     x = j * shrink + sx
-                    v = mag[y, x]
+                    v = mag[y, x] / (norm[y, x] + norm_const) if normalise else mag[y, x]
                     row[j, 0] += v
                     row[j, 1 + bins[y, x]] += v
             for j in range(w):
@@ -385,9 +411,8 @@ def compute_channels(
     # bins in one compiled pass with OpenCV's order of additions (equal bytes)
     out = np.empty((4 + opts.n_orients + n_extra, hc, wc), np.float32)
     out[:3] = aggregate(luv, sh).transpose(2, 0, 1)
-    if opts.norm_rad > 0:
-        mag = mag / (norm + np.float32(opts.norm_const))
-    _aggregate_gradients(mag, bins, sh, opts.n_orients, out[3:4 + opts.n_orients])
+    _aggregate_gradients(mag, norm, np.float32(opts.norm_const), bins, sh, opts.n_orients,
+                         out[3:4 + opts.n_orients])
     if n_extra:
         out[4 + opts.n_orients:] = aggregate(np.ascontiguousarray(extra), sh).transpose(2, 0, 1)
     return out

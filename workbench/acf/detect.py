@@ -132,14 +132,38 @@ def _pack_models(models: list[ShapeModel], shrink: int) -> tuple[np.ndarray, ...
             t_start, mh, mw)
 
 
+def _packed_models(models: list[ShapeModel], shrink: int,
+                   cache: dict | None) -> tuple[np.ndarray, ...]:
+    """:func:`_pack_models`, kept in ``cache`` (one entry) while the models are the same.
+
+    The key is the identity of each model and of its trees; the entry holds
+    references to them, so the identities cannot be reused while it is cached.
+    """
+    if cache is None:
+        return _pack_models(models, shrink)
+    key = (shrink, tuple(id(m) for m in models), tuple(id(m.trees) for m in models))
+    hit = cache.get("packed")
+    if hit is not None and hit[0] == key:
+        return hit[2]
+    packed = _pack_models(models, shrink)
+    cache["packed"] = (key, [(m, m.trees) for m in models], packed)
+    return packed
+
+
 def scan_pyramid_models(
-    pyr: Pyramid, models: list[ShapeModel], *, stride: int, casc_thr: float
+    pyr: Pyramid, models: list[ShapeModel], *, stride: int, casc_thr: float,
+    cache: dict | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`scan_pyramid` of several models, all in one pass over each level.
 
     The trees run breadth first over the windows alive (see
     :func:`workbench.acf._kernels.scan_level_models`); windows and scores equal
     :func:`~workbench.acf._kernels.scan_level` per model bit for bit.
+
+    Parameters
+    ----------
+    cache : dict, optional
+        Keeps the models' packed trees between calls (a detector passes its own).
 
     Returns
     -------
@@ -149,7 +173,7 @@ def scan_pyramid_models(
     step = max(1, stride // sh)
     if not models:
         return []
-    fc, fr, fq, thrs, hs, t_start, mh, mw = _pack_models(models, sh)
+    fc, fr, fq, thrs, hs, t_start, mh, mw = _packed_models(models, sh, cache)
     found: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in models]
     for lev, chns in enumerate(pyr.data):
         mods, rows, cols, sc = scan_level_models(np.ascontiguousarray(chns, np.float32), fc,
@@ -201,6 +225,7 @@ class Detector:
     options: AcfOptions
     prior: str = "raw"
     metadata: dict[str, Any] = field(default_factory=dict)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         missing = [c for c in self.classes if not any(m.spec.label == c for m in self.models)]
@@ -269,7 +294,8 @@ class Detector:
         """Detections on a computed pyramid (see :meth:`detect`)."""
         o = self.options
         out: list[Box] = []
-        scans = scan_pyramid_models(pyr, self.models, stride=o.stride, casc_thr=o.casc_thr)
+        scans = scan_pyramid_models(pyr, self.models, stride=o.stride, casc_thr=o.casc_thr,
+                                    cache=self._cache)
         for label in self.classes:
             boxes, raw, conf_s, which = [], [], [], []
             for k, m in enumerate(self.models):

@@ -107,6 +107,7 @@ def chns_pyramid(
     channel_options: ChannelOptions | None = None,
     options: PyramidOptions | None = None,
     extra: np.ndarray | None = None,
+    approx_from: str = "nearest",
 ) -> Pyramid:
     """Channel pyramid of an image, exact at octaves and approximated between.
 
@@ -121,6 +122,9 @@ def chns_pyramid(
     channel_options, options : ChannelOptions, PyramidOptions
     extra : (H, W, K) float32 ndarray, optional
         Layout-prior pixel channels.
+    approx_from : {"nearest", "finer"}
+        Exact scale an approximated one is resampled from: the nearest in scale,
+        up or down (``chnsPyramid``), or the next finer one (downsampling only).
 
     Returns
     -------
@@ -158,12 +162,18 @@ def chns_pyramid(
         exact_idx = exact_idx[exact_idx < n]
     exact = np.zeros(n, bool)
     exact[exact_idx] = True
-    # channels are handled in chunks of up to 3 of one padding kind, (h, w, 3) for OpenCV:
-    # 4-5 calls per level instead of one per channel; per channel the arithmetic is that
-    # of a single-channel call (tested; where OpenCV's rounding depends on the number of
-    # channels, see _generic_area, the resampling stays channel by channel)
-    chunks = _chunks(types)
-    src: dict[int, list[np.ndarray]] = {}
+    if approx_from not in ("nearest", "finer"):
+        raise WorkbenchError(f"approx_from must be 'nearest' or 'finer', got {approx_from!r}")
+    # exact levels are kept as computed, (C, h, w); the approximated ones are resampled
+    # from them in chunks of up to 4 channels per OpenCV call (per channel the arithmetic
+    # is that of a single-channel call: tested; where OpenCV's rounding depends on the
+    # number of channels, see _per_channel, channel by channel) and scaled by the power
+    # law into one (C, h, w) buffer; every level is then smoothed and padded by one
+    # compiled pass (convTri of radius 1, bit for bit; other radii through OpenCV)
+    n_c = len(types)
+    chunks = _resize_chunks(n_c)
+    src: dict[int, np.ndarray] = {}
+    src_parts: dict[int, list[np.ndarray]] = {}
     for i in exact_idx:
         hs, ws = (int(round(scaleshw[i, 0] * h)), int(round(scaleshw[i, 1] * w)))
         im_s = image if (hs, ws) == (h, w) else cv2.resize(
@@ -174,86 +184,167 @@ def chns_pyramid(
             if (hs, ws) != (h, w):
                 ex_s = cv2.resize(ex_s, (ws, hs), interpolation=cv2.INTER_LINEAR)
         chw = compute_channels(im_s, options=copts, extra=ex_s)
-        src[int(i)] = [np.ascontiguousarray(chw[a:b].transpose(1, 2, 0)) for a, b, _ in chunks]
+        src[int(i)] = chw
+        if popts.n_approx > 0:
+            src_parts[int(i)] = [np.ascontiguousarray(chw[a:b].transpose(1, 2, 0))
+                                 for a, b in chunks]
     pad_c = (int(np.ceil(pad[0] / shrink)), int(np.ceil(pad[1] / shrink)))
     py, px = pad_c
-    n_c = len(types)
+    replicate = np.isin(types, (0, 3))
+    tri1 = popts.smooth > 0 and _is_tri1(popts.smooth)
     out = []
     for i in range(n):
         if exact[i]:
-            parts = src[int(i)]
+            level = src[int(i)]
         else:
-            ref = int(exact_idx[np.argmin(np.abs(exact_idx - i))])
+            if approx_from == "nearest":
+                ref = int(exact_idx[np.argmin(np.abs(exact_idx - i))])
+            else:
+                ref = int(exact_idx[exact_idx < i].max())
             ch = int(round(scaleshw[i, 0] * h)) // shrink
             cw = int(round(scaleshw[i, 1] * w)) // shrink
             ratio = ((scales[i] / scales[ref]) ** (-lam)).astype(np.float32)
-            interp = cv2.INTER_AREA if ch < src[ref][0].shape[0] else cv2.INTER_LINEAR
-            parts = []
-            for (a, b, _), part in zip(chunks, src[ref], strict=True):
-                if _generic_area(part.shape[:2], (ch, cw)):
-                    r = cv2.resize(part, (cw, ch), interpolation=interp).reshape(ch, cw, b - a)
-                else:  # OpenCV's linear and integer-factor paths depend on the channels
-                    r = np.stack([cv2.resize(np.ascontiguousarray(part[:, :, k]), (cw, ch),
-                                             interpolation=interp) for k in range(b - a)], 2)
-                parts.append(r * ratio[a:b])
-        hh, ww = parts[0].shape[:2]
+            src_hw = src[ref].shape[1:]
+            interp = cv2.INTER_AREA if ch < src_hw[0] else cv2.INTER_LINEAR
+            level = np.empty((n_c, ch, cw), np.float32)
+            for (a, b), part in zip(chunks, src_parts[ref], strict=True):
+                if _per_channel(src_hw, (ch, cw), b - a):
+                    for k in range(a, b):
+                        r = cv2.resize(np.ascontiguousarray(part[:, :, k - a]), (cw, ch),
+                                       interpolation=interp)
+                        _scale_into(r.reshape(ch, cw, 1), ratio, level, k)
+                else:
+                    r = cv2.resize(part, (cw, ch), interpolation=interp)
+                    _scale_into(r.reshape(ch, cw, b - a), ratio, level, a)
+        hh, ww = level.shape[1:]
         d = np.empty((n_c, hh + 2 * py, ww + 2 * px), np.float32)
-        for (a, b, replicate), part in zip(chunks, parts, strict=True):
+        if tri1:
+            _smooth_pad(level, d, py, px, replicate)
+        else:
+            part = np.ascontiguousarray(level.transpose(1, 2, 0))
             if popts.smooth > 0:
-                part = conv_tri(part, popts.smooth).reshape(hh, ww, b - a)
-            _place_padded(np.ascontiguousarray(part), d, a, py, px, replicate)
+                part = conv_tri(part, popts.smooth).reshape(hh, ww, n_c)
+            _place_padded(part, d, py, px, replicate)
         out.append(d)
     return Pyramid(out, scales, scaleshw, exact, pad_c, shrink, (h, w))
 
 
 @njit(cache=True, nogil=True)
-def _place_padded(part, d, a, py, px, replicate):  # pragma: no cover - compiled
-    """Write (h, w, k) channels into ``d[a:a + k]`` (C, h + 2 py, w + 2 px), padded.
+def _place_padded(level, d, py, px, replicate):  # pragma: no cover - compiled
+    """Write (h, w, C) channels into ``d`` (C, h + 2 py, w + 2 px), padded.
 
-    ``replicate``: the border repeats the edge values (``BORDER_REPLICATE``),
-    else zeros.
+    Where ``replicate[c]`` the border repeats the edge values (``BORDER_REPLICATE``),
+    else it is zero.
     """
-    hh, ww, k = part.shape
-    for c in range(k):
+    hh, ww, n_c = level.shape
+    for c in range(n_c):
+        rep = replicate[c]
         for y in range(hh + 2 * py):
+            if not rep and (y < py or y >= py + hh):
+                d[c, y, :] = 0.0
+                continue
             sy = min(max(y - py, 0), hh - 1)
-            inside_y = py <= y < py + hh
-            for x in range(ww + 2 * px):
-                sx = min(max(x - px, 0), ww - 1)
-                if replicate or (inside_y and px <= x < px + ww):
-                    d[a + c, y, x] = part[sy, sx, c]
-                else:
-                    d[a + c, y, x] = 0.0
+            left = level[sy, 0, c] if rep else np.float32(0.0)
+            right = level[sy, ww - 1, c] if rep else np.float32(0.0)
+            for x in range(px):
+                d[c, y, x] = left
+                d[c, y, px + ww + x] = right
+            for x in range(ww):
+                d[c, y, px + x] = level[sy, x, c]
 
 
-def _generic_area(src_hw: tuple[int, ...], dst_hw: tuple[int, int]) -> bool:
-    """True when OpenCV's INTER_AREA takes its generic path (per-channel arithmetic).
+@njit(cache=True, nogil=True)
+def _scale_into(part, ratio, level, a):  # pragma: no cover - compiled
+    """``level[a + k] = part[:, :, k] * ratio[a + k]`` in float32 (the power law).
 
-    That is a strict shrink in both directions by a non-integer factor in at least
-    one: an integer factor in both takes the "area fast" path and any enlargement
-    the linear one, whose rounding depends on the number of channels.
+    ``part`` (h, w, K) interleaved as OpenCV returns it, ``level`` (C, h, w) planar.
     """
-    (sh, sw), (dh, dw) = src_hw, dst_hw
-    if dh >= sh or dw >= sw:
+    hh, ww, k_n = part.shape
+    for k in range(k_n):
+        r = ratio[a + k]
+        dst = level[a + k]
+        for y in range(hh):
+            for x in range(ww):
+                dst[y, x] = part[y, x, k] * r
+
+
+def _is_tri1(radius: float) -> bool:
+    """True when ``convTri(radius)`` is the [1 2 1] / 4 filter of :func:`_smooth_pad`."""
+    if not 0 < radius <= 1:
         return False
-    return not (sh % dh == 0 and sw % dw == 0)
+    p = 12.0 / radius / (radius + 2) - 2
+    k = (np.array([1.0, p, 1.0]) / (2 + p)).astype(np.float32)
+    return bool(k[0] == np.float32(0.25) and k[1] == np.float32(0.5))
 
 
-def _chunks(types: np.ndarray) -> list[tuple[int, int, bool]]:
-    """Runs of at most 3 channels of one type: (start, stop, replicate padding).
+@njit(cache=True, nogil=True)
+def _smooth_pad(level, d, py, px, replicate):  # pragma: no cover - compiled
+    """``convTri`` of radius 1 of each channel of ``level`` (C, h, w), written padded into
+    ``d`` (C, h + 2 py, w + 2 px).
 
-    Colour and prior channels (types 0, 3) are padded by replication, gradient
-    channels (types 1, 2) by zeros; magnitude and orientations share runs.
+    The [1 2 1] / 4 filter along rows, then along columns, with OpenCV's
+    ``BORDER_REFLECT`` (the edge value repeated), each output summed as
+    ``(left / 4 + right / 4) + centre / 2`` in float32: the bytes of
+    :func:`~workbench.acf.channels.conv_tri` (``cv2.sepFilter2D``; tested). The
+    border is the edge values repeated where ``replicate[c]``, else zeros.
     """
-    kind = np.where(np.isin(types, (1, 2)), 1, types)
-    out = []
-    a = 0
-    while a < len(types):
-        b = a + 1
-        while b < len(types) and b - a < 3 and kind[b] == kind[a]:
-            b += 1
-        out.append((a, b, bool(kind[a] != 1)))
-        a = b
+    n_c, hh, ww = level.shape
+    q = np.float32(0.25)
+    hf = np.float32(0.5)
+    tmp = np.empty((hh, ww), np.float32)
+    for c in range(n_c):
+        pl = level[c]
+        for y in range(hh):
+            s = pl[y]
+            t = tmp[y]
+            if ww == 1:
+                t[0] = (s[0] * q + s[0] * q) + s[0] * hf
+                continue
+            t[0] = (s[0] * q + s[1] * q) + s[0] * hf
+            for x in range(1, ww - 1):
+                t[x] = (s[x - 1] * q + s[x + 1] * q) + s[x] * hf
+            t[ww - 1] = (s[ww - 2] * q + s[ww - 1] * q) + s[ww - 1] * hf
+        rep = replicate[c]
+        dc = d[c]
+        for y in range(hh):
+            ra = tmp[max(y - 1, 0)]
+            rb = tmp[y]
+            rc = tmp[min(y + 1, hh - 1)]
+            drow = dc[py + y]
+            for x in range(ww):
+                drow[px + x] = (ra[x] * q + rc[x] * q) + rb[x] * hf
+            left = drow[px] if rep else np.float32(0.0)
+            right = drow[px + ww - 1] if rep else np.float32(0.0)
+            for x in range(px):
+                drow[x] = left
+                drow[px + ww + x] = right
+        for y in range(py):
+            for x in range(ww + 2 * px):
+                dc[y, x] = dc[py, x] if rep else np.float32(0.0)
+                dc[py + hh + y, x] = dc[py + hh - 1, x] if rep else np.float32(0.0)
+
+
+def _per_channel(src_hw: tuple[int, ...], dst_hw: tuple[int, int], n_channels: int) -> bool:
+    """True when a multi-channel ``cv2.resize`` would round unlike single-channel calls.
+
+    Measured for float32 (OpenCV 5): 3 and 4 channels give the bytes of single-channel
+    calls in the linear (enlargement) and generic area (non-integer shrink) paths;
+    2 channels differ in the linear path and the integer-factor area path differs for
+    2 and 3 channels. Those cases are resampled channel by channel.
+    """
+    if n_channels == 1:
+        return False
+    (sh, sw), (dh, dw) = src_hw, dst_hw
+    integer_shrink = dh < sh and dw < sw and sh % dh == 0 and sw % dw == 0
+    return n_channels == 2 or integer_shrink
+
+
+def _resize_chunks(n_channels: int) -> list[tuple[int, int]]:
+    """Channel runs resampled together: colour (3), then runs of at most 4."""
+    out = [(0, min(3, n_channels))]
+    while out[-1][1] < n_channels:
+        a = out[-1][1]
+        out.append((a, min(a + 4, n_channels)))
     return out
 
 
