@@ -84,3 +84,26 @@ def test_photometric_out_of_range_is_a_user_error(coco_dir, tmp_path, capsys):
                  "--classes", "door", "--photometric", "2", "--out", str(tmp_path / "m")])
     assert code == 2
     assert "photometric" in capsys.readouterr().err
+
+
+def test_casc_thr_flag_sets_the_operating_point_of_detect(tmp_path, capsys):
+    from workbench.acf import load_detector
+    from workbench.datasets import load
+
+    img = load("synth:doors?n=1&seed=3&width=320&height=240")[0].image
+    write_image(tmp_path / "a.png", img)
+    counts = {}
+    for thr in ("-1", "-6"):
+        out = tmp_path / f"det{thr}"
+        assert main(["detect", str(tmp_path / "a.png"), "--out", str(out),
+                     "--min-confidence", "0", "--casc-thr", thr]) == 0
+        got = json.loads((out / "a.json").read_text())["detections"]
+        want = load_detector().with_options(casc_thr=float(thr)).detect(img)
+        assert [d["bbox"] for d in got] == [[round(v, 2) for v in b.xywh] for b in want]
+        counts[thr] = len(got)
+    # a laxer soft cascade lets more windows through to NMS
+    assert counts["-6"] >= counts["-1"]
+    capsys.readouterr()
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
+                 "--casc-thr", "nan"]) == 2
+    assert "--casc-thr must be a finite number" in capsys.readouterr().err

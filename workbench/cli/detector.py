@@ -6,6 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
+from workbench.errors import WorkbenchError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser(
@@ -45,6 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "with 'Confidence = 0.9' labels.")
     d.add_argument("images", nargs="+", metavar="IMAGE")
     d.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    d.add_argument("--casc-thr", type=float, default=None, metavar="T",
+                   help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
+                        "more windows: higher recall, slower detection (docs/acf.md)")
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -53,6 +60,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser(
         "evaluate-detector", help="AP (VOC, COCO, MATLAB) and LAMR of a detector on a data set")
     e.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    e.add_argument("--casc-thr", type=float, default=None, metavar="T",
+                   help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
+                        "more windows: higher recall, slower detection (docs/acf.md)")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--json", action="store_true", help="print JSON")
@@ -118,13 +128,22 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _with_casc_thr(detector, casc_thr: float | None):
+    """The detector with another soft-cascade threshold (``None``: as trained)."""
+    if casc_thr is None:
+        return detector
+    if not np.isfinite(casc_thr):
+        raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
+    return detector.with_options(casc_thr=float(casc_thr))
+
+
 def run_detect(args: argparse.Namespace) -> int:
     from workbench.acf import load_detector
     from workbench.acf.viz import draw_detections
     from workbench.fileio import atomic_write_json
     from workbench.imageio import read_image, write_image
 
-    det = load_detector(args.model)
+    det = _with_casc_thr(load_detector(args.model), args.casc_thr)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.images:
@@ -144,7 +163,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf import load_detector
     from workbench.acf.evaluate import evaluate_detector
 
-    det = load_detector(args.model)
+    det = _with_casc_thr(load_detector(args.model), args.casc_thr)
     data = _load_data(args.data)
     res = evaluate_detector(det, data, iou=args.iou)
     n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
