@@ -90,6 +90,12 @@ def window_features(chns, rows, cols, mh, mw):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _tree_params(thrs, hs, t):  # pragma: no cover - compiled
+    """Node thresholds and leaf values of depth-2 tree ``t`` as scalars (inlined)."""
+    return thrs[t, 0], thrs[t, 1], thrs[t, 2], hs[t, 0], hs[t, 1], hs[t, 2], hs[t, 3]
+
+
 @njit(cache=True, nogil=True)
 def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_thr,
                       n_dense=2):  # pragma: no cover - compiled
@@ -168,13 +174,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
                 o0 = fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0] + rb
                 o1 = fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1] + rb
                 o2 = fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2] + rb
-                ta = thrs[t, 0]
-                tb = thrs[t, 1]
-                tc = thrs[t, 2]
-                h0 = hs[t, 0]
-                h1 = hs[t, 1]
-                h2 = hs[t, 2]
-                h3 = hs[t, 3]
+                ta, tb, tc, h0, h1, h2, h3 = _tree_params(thrs, hs, t)
                 span = (n_c - 1) * step + 1
                 r0 = flat[o0:o0 + span]
                 r1 = flat[o1:o1 + span]
@@ -205,13 +205,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
             u0 = np.uint64(fc[t, 0] * hw + fr[t, 0] * w + fq[t, 0])
             u1 = np.uint64(fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1])
             u2 = np.uint64(fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2])
-            ta = thrs[t, 0]
-            tb = thrs[t, 1]
-            tc = thrs[t, 2]
-            h0 = hs[t, 0]
-            h1 = hs[t, 1]
-            h2 = hs[t, 2]
-            h3 = hs[t, 3]
+            ta, tb, tc, h0, h1, h2, h3 = _tree_params(thrs, hs, t)
             for q in range(n):
                 b = base[q]
                 f0 = flat[b + u0]
