@@ -50,11 +50,16 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     assert 0 <= door["ap_voc"] <= 1 and set(door) >= {"ap_coco", "ap_matlab", "lamr"}
 
 
-def test_bad_stage_count_is_a_user_error(coco_dir, tmp_path, capsys):
+@pytest.mark.parametrize("flag, value, message", [
+    ("--stages", "9", "--stages must be in 1..4"),
+    ("--photometric", "2", "photometric"),
+])
+def test_out_of_range_training_option_is_a_user_error(coco_dir, tmp_path, capsys,
+                                                      flag, value, message):
     code = main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
-                 "--classes", "door", "--stages", "9", "--out", str(tmp_path / "m")])
+                 "--classes", "door", flag, value, "--out", str(tmp_path / "m")])
     assert code == 2
-    assert "--stages must be in 1..4" in capsys.readouterr().err
+    assert message in capsys.readouterr().err
 
 
 def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
@@ -77,13 +82,6 @@ def test_photometric_and_no_box_regression_flags_reach_the_model(coco_dir, tmp_p
     assert all(getattr(m, "regressor", None) is None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
-
-
-def test_photometric_out_of_range_is_a_user_error(coco_dir, tmp_path, capsys):
-    code = main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
-                 "--classes", "door", "--photometric", "2", "--out", str(tmp_path / "m")])
-    assert code == 2
-    assert "photometric" in capsys.readouterr().err
 
 
 def test_casc_thr_flag_sets_the_operating_point_of_detect(tmp_path, capsys):
