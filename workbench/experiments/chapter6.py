@@ -191,13 +191,17 @@ def layout_tasks(tasks: list[Task], *, chunk: int = 50) -> list[Task]:
     if chunk < 1:
         raise WorkbenchError(f"chunk must be >= 1, got {chunk}")
     images: dict[str, set[int]] = {}
+    sizes: dict[str, int] = {}  # each spec loaded once, however many tasks use it
     for task in tasks:
         if not needs_layouts(task):
             continue
         for role in ("train", "test"):
             spec, idx = task.config[role], task.config.get(f"{role}_indices")
-            images.setdefault(spec, set()).update(
-                range(len(load(spec))) if idx is None else idx)
+            if idx is None:
+                if spec not in sizes:
+                    sizes[spec] = len(load(spec))
+                idx = range(sizes[spec])
+            images.setdefault(spec, set()).update(idx)
     out = []
     for spec, idx in images.items():
         order = sorted(idx)
