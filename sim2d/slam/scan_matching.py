@@ -309,7 +309,7 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     does not constrain motion along itself.
     """
     res = field.resolution_m
-    normals, has_n = _scan_normals(pts)
+    normals, has_n = surface_normals(pts)
     if opt.refine_iterations > 0:
         bn = field.nearest_by_normal
         if bn is None:
@@ -344,16 +344,6 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     return pose, cov, r, constraint
 
 
-def _scan_normals(pts: np.ndarray, max_gap_m: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
-    """Unit surface normals ``(N, 2)`` from each point's neighbours in scan order,
-    pointing towards the sensor (:func:`sim2d.slam.normals.surface_normals`).
-
-    Points whose neighbours are farther than ``max_gap_m`` (edges, sparse returns)
-    get ``has_normal = False``.
-    """
-    return surface_normals(pts, max_gap_m=max_gap_m)
-
-
 def _scan_constraint(pts: np.ndarray) -> float:
     """Smallest eigenvalue of ``sum n n^T / N`` over the scan's local surface normals.
 
@@ -361,7 +351,7 @@ def _scan_constraint(pts: np.ndarray) -> float:
     """
     if len(pts) < 3:
         return 0.0
-    n, _ = _scan_normals(pts)
+    n, _ = surface_normals(pts)
     return float(np.linalg.eigvalsh(n.T @ n / len(pts)).min())
 
 
