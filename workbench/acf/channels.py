@@ -24,6 +24,7 @@ from workbench.imageio import as_rgb_uint8
 
 __all__ = [
     "conv_tri",
+    "tri_kernel",
     "rgb_to_luv",
     "gradient_magnitude",
     "gradient_histogram",
@@ -57,6 +58,19 @@ def conv_tri(image: np.ndarray, radius: float) -> np.ndarray:
     """
     if radius <= 0:
         return np.asarray(image, np.float32)
+    k = tri_kernel(radius)
+    return cv2.sepFilter2D(np.asarray(image, np.float32), -1, k, k,
+                           borderType=cv2.BORDER_REFLECT)
+
+
+def tri_kernel(radius: float) -> np.ndarray:
+    """The 1D float32 taps of ``convTri(radius)`` (``radius > 0``), see :func:`conv_tri`.
+
+    Examples
+    --------
+    >>> tri_kernel(1).tolist()
+    [0.25, 0.5, 0.25]
+    """
     if radius <= 1:
         p = 12.0 / radius / (radius + 2) - 2
         kernel = np.array([1.0, p, 1.0]) / (2 + p)
@@ -64,9 +78,7 @@ def conv_tri(image: np.ndarray, radius: float) -> np.ndarray:
         r = int(round(radius))
         kernel = np.concatenate([np.arange(1, r + 2), np.arange(r, 0, -1)]).astype(float)
         kernel /= kernel.sum()
-    k = kernel.astype(np.float32)
-    return cv2.sepFilter2D(np.asarray(image, np.float32), -1, k, k,
-                           borderType=cv2.BORDER_REFLECT)
+    return kernel.astype(np.float32)
 
 
 def rgb_to_luv(image: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from workbench.acf.channels import channel_types, compute_channels, conv_tri
+from workbench.acf.channels import channel_types, compute_channels, conv_tri, tri_kernel
 from workbench.acf.options import ChannelOptions, PyramidOptions
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
@@ -272,8 +272,7 @@ def _is_tri1(radius: float) -> bool:
     """True when ``convTri(radius)`` is the [1 2 1] / 4 filter of :func:`_smooth_pad`."""
     if not 0 < radius <= 1:
         return False
-    p = 12.0 / radius / (radius + 2) - 2
-    k = (np.array([1.0, p, 1.0]) / (2 + p)).astype(np.float32)
+    k = tri_kernel(radius)
     return bool(k[0] == np.float32(0.25) and k[1] == np.float32(0.5))
 
 
