@@ -53,6 +53,8 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
 @pytest.mark.parametrize("flag, value, message", [
     ("--stages", "9", "--stages must be in 1..4"),
     ("--photometric", "2", "photometric"),
+    ("--casc-recall", "0", "--casc-recall must be in (0, 1]"),
+    ("--casc-recall", "most", "--casc-recall must be in (0, 1] or none"),
 ])
 def test_out_of_range_training_option_is_a_user_error(coco_dir, tmp_path, capsys,
                                                       flag, value, message):
@@ -70,18 +72,34 @@ def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
     assert "detector file not found" in capsys.readouterr().err
 
 
-def test_photometric_and_no_box_regression_flags_reach_the_model(coco_dir, tmp_path, capsys):
+def test_photometric_casc_recall_and_no_box_regression_flags_reach_the_model(coco_dir, tmp_path,
+                                                                            capsys):
     from workbench.acf import load_detector
 
     model = tmp_path / "door"
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
-                 "--photometric", "0.2", "--no-box-regression", "--out", str(model)]) == 0
+                 "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
+                 "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
-    assert det.options.photometric == 0.2
+    assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
     assert all(getattr(m, "regressor", None) is None for m in det.models)
+    assert all(m.rejection is not None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
+    assert "--casc-recall 0.9" in command
+
+
+def test_casc_recall_none_trains_the_toolbox_constant_cascade(coco_dir, tmp_path):
+    from workbench.acf import load_detector
+
+    model = tmp_path / "door"
+    assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
+                 "--no-box-regression", "--casc-recall", "none", "--out", str(model)]) == 0
+    det = load_detector(str(model) + ".npz")
+    assert det.options.casc_recall is None and all(m.rejection is None for m in det.models)
+    assert "--casc-recall none" in det.metadata["command"]
 
 
 def test_casc_thr_flag_sets_the_operating_point_of_detect(tmp_path, capsys):
@@ -105,3 +123,22 @@ def test_casc_thr_flag_sets_the_operating_point_of_detect(tmp_path, capsys):
     assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
                  "--casc-thr", "nan"]) == 2
     assert "--casc-thr must be a finite number" in capsys.readouterr().err
+
+
+def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+
+    model = tmp_path / "door"
+    data = f"coco:{coco_dir / 'train' / 'annotations.json'}"
+    assert main(["train-detector", "--data", data, "--classes", "door", "--n-weak", "8,16",
+                 "--n-neg", "300", "--no-progress", "--no-box-regression",
+                 "--out", str(model)]) == 0
+    assert main(["calibrate-cascade", "--model", str(model) + ".npz", "--data", data,
+                 "--recall", "0.9", "--out", str(tmp_path / "cal")]) == 0
+    assert "lowest threshold per aspect model" in capsys.readouterr().out
+    det = load_detector(tmp_path / "cal.npz")
+    assert det.options.casc_recall == 0.9 and all(m.rejection is not None for m in det.models)
+    assert "--recall 0.9" in det.metadata["rejection"]["command"]
+    assert main(["calibrate-cascade", "--model", str(model) + ".npz", "--data", data,
+                 "--recall", "2", "--out", str(tmp_path / "bad")]) == 2
+    assert "--recall must be in (0, 1]" in capsys.readouterr().err

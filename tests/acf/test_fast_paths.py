@@ -186,10 +186,10 @@ def test_two_phase_scan_equals_depth_first_for_every_dense_depth_and_step(seed, 
     pyr = chns_pyramid(_image(rng, 80, 112), min_ds=(16, 12), pad=(8, 4))
     specs = [ShapeSpec("a", 0.75, (16, 12), (24, 16)), ShapeSpec("b", 0.4, (40, 16), (48, 24))]
     models = [_random_model(rng, s, n_trees + k, 10, bias=bias) for k, s in enumerate(specs)]
-    fc, fr, fq, thrs, hs, t_start, mh, mw = _pack_models(models, 4)
+    fc, fr, fq, thrs, hs, rej, t_start, mh, mw = _pack_models(models, 4, -1.0)
     for chns in pyr.data[::3]:
-        mods, rows, cols, sc = scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw,
-                                                 step, -1.0, n_dense)
+        mods, rows, cols, sc = scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh,
+                                                 mw, step, n_dense)
         for k, m in enumerate(models):
             r, c, s = scan_level(chns, m.trees.fids, m.trees.thrs, m.trees.hs, mh[k], mw[k],
                                  step, -1.0)

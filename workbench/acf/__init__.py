@@ -19,7 +19,7 @@ from workbench.acf.model_io import default_model_path, load_detector, save_detec
 from workbench.acf.options import PRIOR_MODES, AcfOptions, ChannelOptions, PyramidOptions
 from workbench.acf.pyramid import Pyramid, chns_pyramid, estimate_lambdas
 from workbench.acf.shapes import ShapeSpec
-from workbench.acf.train import train_detector
+from workbench.acf.train import calibrate_cascade, train_detector
 
 __all__ = [
     "AcfOptions",
@@ -31,6 +31,7 @@ __all__ = [
     "ShapeSpec",
     "Pyramid",
     "train_detector",
+    "calibrate_cascade",
     "evaluate_detector",
     "detect_dataset",
     "load_detector",

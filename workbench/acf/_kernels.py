@@ -97,7 +97,7 @@ def _tree_params(thrs, hs, t):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_thr,
+def scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw, step,
                       n_dense=2):  # pragma: no cover - compiled
     """:func:`scan_level` of several models on one level, tree by tree.
 
@@ -115,20 +115,21 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
        features are all read, the leaf chosen by selects), then the list compacted.
 
     Scores are summed in tree order in float32 and a window is dropped as soon as its
-    running score is ``<= casc_thr``, as in :func:`scan_level`: the same windows and
-    scores bit for bit, in the same (row-major) order (tested). Offsets are unsigned
-    so that the compiled indexing needs no negative-index wrap-around (which blocks
-    vectorisation).
+    running score after tree ``t`` is ``<= rej[t]`` (the soft cascade's rejection
+    trace); with a constant trace ``rej[:] = casc_thr`` this is :func:`scan_level`: the
+    same windows and scores bit for bit, in the same (row-major) order (tested).
+    Offsets are unsigned so that the compiled indexing needs no negative-index
+    wrap-around (which blocks vectorisation).
 
     Parameters
     ----------
     chns : (C, H, W) float32, padded channels of one level
     fc, fr, fq : (T, 3) int64, channel, row and column of each node's feature
     thrs : (T, 3) float32, hs : (T, 4) float32
+    rej : (T,) float32, rejection threshold after each tree (soft cascade)
     t_start : (M + 1,) int64, first tree of each model
     mh, mw : (M,) int64, window sizes in cells
     step : int, window step in cells
-    casc_thr : float, soft-cascade threshold
     n_dense : int, trees evaluated on every window before the survivors are listed
 
     Returns
@@ -139,7 +140,6 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
     hw = h * w
     flat = chns.reshape(-1)
     n_m = t_start.shape[0] - 1
-    thr = np.float32(casc_thr)
     n_max = 0
     for m in range(n_m):
         n_r = (h - mh[m]) // step + 1
@@ -175,6 +175,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
                 o1 = fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1] + rb
                 o2 = fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2] + rb
                 ta, tb, tc, h0, h1, h2, h3 = _tree_params(thrs, hs, t)
+                thr = rej[t]
                 span = (n_c - 1) * step + 1
                 r0 = flat[o0:o0 + span]
                 r1 = flat[o1:o1 + span]
@@ -206,6 +207,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, t_start, mh, mw, step, casc_th
             u1 = np.uint64(fc[t, 1] * hw + fr[t, 1] * w + fq[t, 1])
             u2 = np.uint64(fc[t, 2] * hw + fr[t, 2] * w + fq[t, 2])
             ta, tb, tc, h0, h1, h2, h3 = _tree_params(thrs, hs, t)
+            thr = rej[t]
             for q in range(n):
                 b = base[q]
                 f0 = flat[b + u0]

@@ -48,6 +48,10 @@ class ShapeModel:
     n_pos, n_neg : training windows of the last stage
     regressor : BoxRegressor or None, box regression of the windows
         (:mod:`workbench.acf.regression`); None = the model window as is
+    rejection : (n_weak,) float32 ndarray or None, the soft cascade's rejection trace:
+        a window is dropped after tree ``t`` when its running score is at most
+        ``min(casc_thr, rejection[t])`` (:mod:`workbench.acf.cascade`);
+        None = the constant ``casc_thr`` of the toolbox
     """
 
     spec: ShapeSpec
@@ -56,6 +60,7 @@ class ShapeModel:
     n_pos: int = 0
     n_neg: int = 0
     regressor: Any = None  # workbench.acf.regression.BoxRegressor, applied before NMS
+    rejection: np.ndarray | None = None
 
 
 def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) -> np.ndarray:
@@ -114,9 +119,14 @@ def scan_pyramid(
     return scan_pyramid_models(pyr, [model], stride=stride, casc_thr=casc_thr)[0]
 
 
-def _pack_models(models: list[ShapeModel], shrink: int) -> tuple[np.ndarray, ...]:
-    """Concatenated trees of several models, node features as (channel, row, col)."""
-    fc, fr, fq, thrs, hs = [], [], [], [], []
+def _pack_models(models: list[ShapeModel], shrink: int,
+                 casc_thr: float = -1.0) -> tuple[np.ndarray, ...]:
+    """Concatenated trees of several models, node features as (channel, row, col).
+
+    The per-tree rejection thresholds are ``casc_thr``, lowered to a model's
+    ``rejection`` trace where it has one.
+    """
+    fc, fr, fq, thrs, hs, rej = [], [], [], [], [], []
     mh = np.array([m.spec.model_ds_pad[0] // shrink for m in models], np.int64)
     mw = np.array([m.spec.model_ds_pad[1] // shrink for m in models], np.int64)
     for m, h_, w_ in zip(models, mh, mw, strict=True):
@@ -126,13 +136,17 @@ def _pack_models(models: list[ShapeModel], shrink: int) -> tuple[np.ndarray, ...
         fq.append(f % w_)
         thrs.append(np.asarray(m.trees.thrs, np.float32).reshape(-1, 3))
         hs.append(np.asarray(m.trees.hs, np.float32).reshape(-1, 4))
+        r = np.full(len(f), casc_thr, np.float32)
+        if m.rejection is not None:
+            r = np.minimum(r, np.asarray(m.rejection, np.float32))
+        rej.append(r)
     t_start = np.r_[0, np.cumsum([len(f) for f in fc])].astype(np.int64)
     return (np.concatenate(fc), np.concatenate(fr), np.concatenate(fq),
             np.ascontiguousarray(np.concatenate(thrs)), np.ascontiguousarray(np.concatenate(hs)),
-            t_start, mh, mw)
+            np.concatenate(rej), t_start, mh, mw)
 
 
-def _packed_models(models: list[ShapeModel], shrink: int,
+def _packed_models(models: list[ShapeModel], shrink: int, casc_thr: float,
                    cache: dict | None) -> tuple[np.ndarray, ...]:
     """:func:`_pack_models`, kept in ``cache`` (one entry) while the models are the same.
 
@@ -140,12 +154,13 @@ def _packed_models(models: list[ShapeModel], shrink: int,
     references to them, so the identities cannot be reused while it is cached.
     """
     if cache is None:
-        return _pack_models(models, shrink)
-    key = (shrink, tuple(id(m) for m in models), tuple(id(m.trees) for m in models))
+        return _pack_models(models, shrink, casc_thr)
+    key = (shrink, float(casc_thr), tuple(id(m) for m in models),
+           tuple(id(m.trees) for m in models))
     hit = cache.get("packed")
     if hit is not None and hit[0] == key:
         return hit[2]
-    packed = _pack_models(models, shrink)
+    packed = _pack_models(models, shrink, casc_thr)
     cache["packed"] = (key, [(m, m.trees) for m in models], packed)
     return packed
 
@@ -173,12 +188,11 @@ def scan_pyramid_models(
     step = max(1, stride // sh)
     if not models:
         return []
-    fc, fr, fq, thrs, hs, t_start, mh, mw = _packed_models(models, sh, cache)
+    fc, fr, fq, thrs, hs, rej, t_start, mh, mw = _packed_models(models, sh, casc_thr, cache)
     found: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in models]
     for lev, chns in enumerate(pyr.data):
         mods, rows, cols, sc = scan_level_models(np.ascontiguousarray(chns, np.float32), fc,
-                                                 fr, fq, thrs, hs, t_start, mh, mw, step,
-                                                 float(casc_thr))
+                                                 fr, fq, thrs, hs, rej, t_start, mh, mw, step)
         if len(sc) == 0:
             continue
         bounds = np.searchsorted(mods, np.arange(len(models) + 1))

@@ -53,6 +53,8 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
                        "model_ds": list(m.spec.model_ds), "model_ds_pad": list(m.spec.model_ds_pad),
                        "calibration": list(m.calibration), "n_weak": m.trees.n_weak,
                        "n_pos": m.n_pos, "n_neg": m.n_neg})
+        if m.rejection is not None:  # rejection trace (optional; older files have none)
+            arrays[f"m{k}_rejection"] = np.asarray(m.rejection, np.float32)
         if m.regressor is not None:  # box regression (optional; older files have none)
             r = m.regressor
             arrays[f"m{k}_reg_w"] = np.asarray(r.weights, np.float32)
@@ -123,10 +125,15 @@ def load_detector(path: str | Path | None = None) -> Detector:
                 spec.model_ds_pad[1] // options.channels.shrink)
             if trees.fids.size and (trees.fids.min() < 0 or trees.fids.max() >= n_feat):
                 raise WorkbenchError(f"model {k} feature indices out of range", path=npz_path)
+            rejection = arrays.get(f"m{k}_rejection")
+            if rejection is not None and rejection.shape != (trees.n_weak,):
+                raise WorkbenchError(f"model {k} rejection trace has shape {rejection.shape}, "
+                                     f"not ({trees.n_weak},)", path=npz_path)
             models.append(ShapeModel(spec, trees, tuple(m["calibration"]), int(m.get("n_pos", 0)),
                                      int(m.get("n_neg", 0)),
                                      _load_regressor(m, k, arrays, spec, n_feat,
-                                                     options.channels.shrink, npz_path)))
+                                                     options.channels.shrink, npz_path),
+                                     rejection))
         return Detector(list(meta["classes"]), models, options, prior,
                         dict(meta.get("metadata", {})))
     except (KeyError, TypeError, ValueError) as e:

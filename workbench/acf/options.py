@@ -133,6 +133,12 @@ class AcfOptions:
         Constant soft-cascade threshold (-1).
     casc_cal : float
         Added to every leaf after training (``acfModify`` ``cascCal``, 0.005).
+    casc_recall : float or None
+        Fit a rejection trace per aspect model after training by multiple-instance
+        pruning (:mod:`workbench.acf.cascade`): the threshold after each tree is
+        lowered below ``casc_thr`` just enough that this fraction of the training
+        boxes keeps a window of the pyramid alive (0.98: rendered doors AP 0.874 ->
+        0.909, docs/acf.md); None = the toolbox's constant ``casc_thr`` only.
     n_weak : tuple of int
         Weak learners per training stage (32, 128, 512, 2048); one stage each,
         with hard-negative mining between stages.
@@ -193,6 +199,7 @@ class AcfOptions:
     stride: int = 4
     casc_thr: float = -1.0
     casc_cal: float = 0.005
+    casc_recall: float | None = 0.98
     n_weak: tuple[int, ...] = (32, 128, 512, 2048)
     n_pos: int | None = None
     n_neg: int = 5000
@@ -234,6 +241,8 @@ class AcfOptions:
         _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
         _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,
                "n_neg must be >= 1 and n_acc_neg >= n_neg", (self.n_neg, self.n_acc_neg))
+        _check(self.casc_recall is None or 0 < self.casc_recall <= 1,
+               "casc_recall must be None or in (0, 1]", self.casc_recall)
         _check(0 < self.nms_overlap <= 1, "nms_overlap must be in (0, 1]", self.nms_overlap)
         _check(self.model_ds_pad_frac >= 0, "model_ds_pad_frac must be >= 0",
                self.model_ds_pad_frac)
@@ -282,6 +291,7 @@ class AcfOptions:
 def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOptions:
     """Rebuild :class:`AcfOptions` from :meth:`AcfOptions.to_dict`; unknown keys are errors."""
     data = dict(data)
+    data.setdefault("casc_recall", None)  # files from before the option have no traces
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

@@ -49,7 +49,7 @@ from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
-__all__ = ["train_detector", "crop_window", "window_crops", "box_iou"]
+__all__ = ["train_detector", "calibrate_cascade", "crop_window", "window_crops", "box_iou"]
 
 
 @dataclass
@@ -522,6 +522,12 @@ def train_detector(
         sn = trees.scores(x_neg[k])
         models.append(replace(m, trees=trees, calibration=_calibrate(sp, sn)))
     detector = replace(detector, models=models)
+    # ---- rejection traces (workbench.acf.cascade), on the training images' pyramids
+    if opts.casc_recall is not None:
+        from workbench.acf.cascade import fit_rejection_traces
+
+        detector = fit_rejection_traces(detector, images, gts, with_pos,
+                                        recall=opts.casc_recall, rng=gen)
     # ---- box regression (workbench.acf.regression), on the final model's pyramid windows
     if box_regression is not False and box_regression is not None:
         from workbench.acf.regression import RegressionOptions, fit_detector_regressors
@@ -541,6 +547,43 @@ def train_detector(
         "small_positive_fraction": round(small, 4),
     })
     return detector
+
+
+def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0.98,
+                      layouts: str = "recover", n_jobs: int = 2,
+                      rng: int | np.random.Generator | None = 0) -> Detector:
+    """Fit the soft-cascade rejection traces of a trained detector on a data set.
+
+    The step ``train_detector`` runs when ``casc_recall`` is set
+    (:func:`workbench.acf.cascade.fit_rejection_traces`), for a detector trained
+    without it: pass its training set (or a labelled set like it); the trees are
+    unchanged, only where the cascade stops evaluating a window.
+
+    Parameters
+    ----------
+    detector : Detector
+    dataset : Dataset with boxes of the detector's classes
+    recall : fraction of the boxes whose windows the cascade must keep, in (0, 1]
+    layouts, n_jobs : as in :func:`train_detector`
+    rng : seed or Generator
+
+    Returns
+    -------
+    Detector with ``rejection`` on every model and ``options.casc_recall = recall``
+    """
+    from workbench.acf.cascade import fit_rejection_traces
+
+    if not 0 < recall <= 1:
+        raise WorkbenchError(f"casc_recall must be in (0, 1], got {recall}")
+    gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
+    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
+    if not with_pos:
+        raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit the "
+                             f"cascade on", path=dataset.name)
+    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts)
+    out = fit_rejection_traces(detector, images, gts, with_pos, recall=recall, rng=rng)
+    out.metadata["rejection"]["data"] = dataset.name
+    return replace(out, options=replace(out.options, casc_recall=recall))
 
 
 class ConcatDatasetIndex:

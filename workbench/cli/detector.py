@@ -35,6 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--n-neg", type=int, default=5000, help="negatives per stage and model")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
+    t.add_argument("--casc-recall", default=None, metavar="R|none",
+                   help="fit a soft-cascade rejection trace keeping this fraction of the "
+                        "training boxes (multiple-instance pruning, docs/acf.md; default "
+                        "0.98); none = Dollar's constant threshold only")
     t.add_argument("--no-box-regression", action="store_true",
                    help="do not fit box regressors (workbench.acf.regression)")
     t.add_argument("--seed", type=int, default=0)
@@ -42,6 +46,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=run_train)
+
+    c = sub.add_parser(
+        "calibrate-cascade", help="fit the soft-cascade rejection trace of a trained detector",
+        description="Fit per-tree soft-cascade thresholds of a trained detector on labelled "
+                    "images (multiple-instance pruning, docs/acf.md): the trees stay, the "
+                    "cascade stops rejecting the objects of those images early.")
+    c.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    c.add_argument("--data", action="append", required=True, metavar="SPEC",
+                   help="labelled images, e.g. the training data (repeatable)")
+    c.add_argument("--recall", type=float, default=0.98, metavar="R",
+                   help="fraction of the boxes the cascade must keep (default 0.98)")
+    c.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
+    c.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
+    c.set_defaults(func=run_calibrate)
 
     d = sub.add_parser(
         "detect", help="detect doors/text/signs in images (JSON + annotated PNGs)",
@@ -99,10 +117,12 @@ def run_train(args: argparse.Namespace) -> int:
         if not 1 <= args.stages <= len(base.n_weak):
             raise WorkbenchError(f"--stages must be in 1..{len(base.n_weak)}, got {args.stages}")
         n_weak = base.n_weak[: args.stages]
+    casc_recall = _casc_recall(args.casc_recall, base.casc_recall)
     opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
-                      photometric=args.photometric)
+                      photometric=args.photometric,
+                      casc_recall=casc_recall)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -115,6 +135,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --n-shapes {args.n_shapes}"
     if args.photometric:
         extra += f" --photometric {args.photometric:g}"
+    if args.casc_recall is not None:
+        extra += f" --casc-recall {casc_recall if casc_recall is not None else 'none'}"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
@@ -125,6 +147,36 @@ def run_train(args: argparse.Namespace) -> int:
     shapes = ", ".join(f"{m.spec.label} {m.spec.model_ds[1]}x{m.spec.model_ds[0]} "
                        f"{m.trees.n_weak} trees" for m in det.models)
     print(f"wrote {path} ({shapes}; {det.metadata['train_seconds']} s)")
+    return 0
+
+
+def _casc_recall(value: str | None, default: float | None) -> float | None:
+    """``--casc-recall``: a fraction in (0, 1], ``none``, or the option's default."""
+    if value is None:
+        return default
+    if value.strip().lower() == "none":
+        return None
+    try:
+        r = float(value)
+    except ValueError:
+        r = float("nan")
+    if not 0 < r <= 1:
+        raise WorkbenchError(f"--casc-recall must be in (0, 1] or none, got {value!r}")
+    return r
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    from workbench.acf import calibrate_cascade, load_detector
+
+    if not 0 < args.recall <= 1:
+        raise WorkbenchError(f"--recall must be in (0, 1], got {args.recall}")
+    det = calibrate_cascade(load_detector(args.model), _load_data(args.data), recall=args.recall,
+                            n_jobs=args.jobs)
+    det.metadata["rejection"]["command"] = "workbench calibrate-cascade" + "".join(
+        f" --data {s}" for s in args.data) + f" --recall {args.recall:g} --out {args.out}"
+    path = det.save(args.out)
+    lows = ", ".join(f"{m.spec.label} {m.rejection.min():.2f}" for m in det.models)
+    print(f"wrote {path} (lowest threshold per aspect model: {lows})")
     return 0
 
 
