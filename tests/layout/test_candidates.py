@@ -7,6 +7,8 @@ from workbench.annotation import FACE_CODES
 from workbench.layout.candidates import (
     CandidateOptions,
     face_polygons,
+    family_vp,
+    generate_candidate_families,
     generate_candidates,
     label_grid,
     ray_offsets,
@@ -81,3 +83,28 @@ def test_degenerate_nearly_parallel_rays_do_not_crash(eps, w):
     lab = label_grid(vp, c.params, np.array([[50.0, 40.0], [0.0, 0.0]]))
     assert lab.shape == (len(c), 2) and np.all(lab[:, 0] == FACE_CODES["middle"])
     assert np.all(np.isfinite(c.corners))
+
+
+VP_CORNER = np.array([[0.0, 1.0, 0.0], [260.0, 42.0, 1.0], [-90.0, 38.0, 1.0]])
+
+
+def test_role_families_are_both_assignments_of_the_horizontal_points():
+    o = CandidateOptions(n_rays=2, swap_roles=True)
+    c = generate_candidate_families(VP_CORNER, 100, 80, options=o)
+    fam = c.families()
+    own = generate_candidates(VP_CORNER, 100, 80, options=o)
+    swapped = generate_candidates(VP_CORNER[[0, 2, 1]], 100, 80, options=o)
+    np.testing.assert_array_equal(c.params[fam == 0], own.params)
+    np.testing.assert_array_equal(c.params[fam == 1], swapped.params)
+    i = int(np.flatnonzero(fam == 1)[0])
+    np.testing.assert_array_equal(c.vp_of(i), family_vp(VP_CORNER, 1))
+    np.testing.assert_array_equal(family_vp(family_vp(VP_CORNER, 1), 1), VP_CORNER)
+
+
+def test_one_family_without_the_option_or_with_a_lateral_point_at_infinity():
+    off = generate_candidate_families(VP_CORNER, 100, 80, options=CandidateOptions(n_rays=2))
+    assert not off.families().any()
+    on = CandidateOptions(n_rays=2, swap_roles=True)
+    inf = generate_candidate_families(VP_FRONTAL, 100, 80, options=on)
+    assert len(inf) == 81 and not inf.families().any()
+

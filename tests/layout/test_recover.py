@@ -90,3 +90,63 @@ def test_known_focal_is_used(room_model):
     im, _, _ = render_room(yaw=12, pitch=6)
     r = recover(im, model=room_model, focal=280.0)
     assert r.focal == 280.0
+
+
+def test_role_families_give_a_result_consistent_with_its_vanishing_points(room_model,
+                                                                          room_samples):
+    from dataclasses import replace
+
+    from workbench.layout.candidates import CandidateOptions, family_vp, label_grid
+    from workbench.layout.vanishing import directions_to_image
+
+    image = room_samples[7][1]
+    h, w = image.shape[:2]
+    opts = replace(room_model.options, candidates=CandidateOptions(swap_roles=True))
+    r = recover(image, model=room_model, options=opts)
+    assert r.found, r.reason
+    plain = recover(image, model=room_model)
+    # the same triplet, the horizontal roles possibly swapped
+    assert any(np.allclose(r.vp_image, family_vp(plain.vp_image, k)) for k in (0, 1))
+    yy, xx = np.mgrid[0:h, 0:w]
+    lab = label_grid(r.vp_image, r.best.params[None],
+                     np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
+    np.testing.assert_array_equal(lab.reshape(h, w), r.label_map)
+    proj = directions_to_image(r.vp, r.focal, np.array([w / 2.0, h / 2.0]))
+    for a, b in zip(proj, r.vp_image):  # vp and vp_image name the same points, in order
+        assert np.linalg.norm(np.cross(a, b)) <= 1e-6 * np.linalg.norm(a) * np.linalg.norm(b)
+    for c in r.candidates:
+        assert any(np.allclose(c.vp_image, family_vp(plain.vp_image, k)) for k in (0, 1))
+    assert {int(m) for m in r.membership} <= {-1, 0, 1, 2}
+
+
+def test_a_box_of_the_swapped_family_reorders_directions_and_membership(room_model,
+                                                                         room_samples,
+                                                                         monkeypatch):
+    import importlib
+    from dataclasses import replace
+
+    from workbench.layout.candidates import CandidateOptions, Candidates, label_grid
+
+    rec = importlib.import_module("workbench.layout.recover")  # the module, not the function
+
+    def only_swapped(*args, **kwargs):  # keep family 1 only, so the swapped box wins
+        c = real(*args, **kwargs)
+        k = c.families() == 1
+        return Candidates(c.params[k], c.corners[k], c.vp_image, c.family[k])
+
+    image = room_samples[2][1]  # yaw 25 degrees: both horizontal points finite
+    h, w = image.shape[:2]
+    plain = recover(image, model=room_model)
+    real = rec.generate_candidate_families
+    monkeypatch.setattr(rec, "generate_candidate_families", only_swapped)
+    opts = replace(room_model.options, candidates=CandidateOptions(swap_roles=True))
+    r = recover(image, model=room_model, options=opts)
+    assert r.found, r.reason
+    np.testing.assert_array_equal(r.vp_image, plain.vp_image[[0, 2, 1]])
+    np.testing.assert_array_equal(r.vp, plain.vp[[0, 2, 1]])
+    swap = {-1: -1, 0: 0, 1: 2, 2: 1}
+    assert r.membership.tolist() == [swap[int(m)] for m in plain.membership]
+    yy, xx = np.mgrid[0:h, 0:w]
+    lab = label_grid(r.vp_image, r.best.params[None],
+                     np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
+    np.testing.assert_array_equal(lab.reshape(h, w), r.label_map)

@@ -72,3 +72,15 @@ def test_fused_feature_kernel_equals_labels_then_features():
     slow = candidate_features(label_grid(vp, c.params, xy), ch, (12, 16))
     fast = candidate_features_fast(vp, c.params, xy, ch, (12, 16))
     np.testing.assert_allclose(fast, slow, rtol=1e-4, atol=1e-6)
+
+
+def test_family_channels_equal_channels_of_swapped_line_maps():
+    from workbench.layout.scoring import family_channels
+
+    o = ScoringOptions(grid_w=16, grid_h=12)
+    rng = np.random.default_rng(3)
+    conf, lines = rng.dirichlet(np.ones(6), size=(24, 32)), rng.random((24, 32, 4))
+    ch = grid_channels(conf, lines, o)
+    np.testing.assert_array_equal(family_channels(ch, 0), ch)
+    np.testing.assert_allclose(family_channels(ch, 1),
+                               grid_channels(conf, lines[..., [0, 2, 1, 3]], o), rtol=1e-6)

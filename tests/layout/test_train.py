@@ -59,3 +59,28 @@ def test_features_from_ray_offsets_equal_features_from_labels(room):
 def test_scorer_training_refuses_mismatched_lists():
     with pytest.raises(ValueError, match="one loss array per feature array"):
         train_scorer([np.zeros((3, 2))], [])
+
+
+def test_both_role_families_are_prepared_and_described_in_their_own_roles(room):
+    from dataclasses import replace
+
+    from workbench.layout.candidates import CandidateOptions, family_vp
+    from workbench.layout.scoring import family_channels
+
+    name, image, fields, labels = room
+    o = replace(LayoutOptions(), candidates=CandidateOptions(swap_roles=True))
+    p = prepare_image(image, fields, labels, options=o, n_keep=120,
+                      rng=np.random.default_rng(0), name=name)
+    assert set(np.unique(p.cand_family)) == {0, 1}
+    sh, sw = p.ctx.segmentations[0].shape
+    ch = grid_channels(np.random.default_rng(2).dirichlet(np.ones(6), size=(sh, sw)),
+                       p.ctx.line_maps, o.scoring)
+    feats = p.candidate_features(ch, o)
+    xy = grid_points(p.size[0], p.size[1], o.scoring)
+    k = np.flatnonzero(p.cand_family == 1)
+    lab = label_grid(family_vp(p.vp_image, 1), p.cand_params[k], xy)
+    np.testing.assert_array_equal(lab, p.cand_labels[k])
+    slow = candidate_features(lab, family_channels(ch, 1), (o.scoring.grid_h, o.scoring.grid_w))
+    np.testing.assert_allclose(feats[k], slow, rtol=1e-4, atol=1e-6)
+    p.cand_labels = None  # the ray-offset path gives the same features
+    np.testing.assert_allclose(p.candidate_features(ch, o), feats, rtol=1e-4, atol=1e-6)

@@ -6,6 +6,7 @@ from layout_testkit import manhattan_segments, rotation
 
 from workbench.errors import WorkbenchError
 from workbench.layout.vanishing import (
+    VanishingOptions,
     directions_to_image,
     estimate_vanishing_points,
     segment_vp_sines,
@@ -122,3 +123,39 @@ def test_near_frontal_cameras_with_known_focal_are_recovered(yaw, pitch):
 def test_directions_to_image_maps_the_optical_axis_to_the_principal_point():
     v = directions_to_image(np.array([[0, 0, 1.0], [1.0, 0, 0]]), 400.0, np.array(PP))
     assert v[0].tolist() == [320.0, 240.0, 1.0] and v[1].tolist() == [400.0, 0.0, 0.0]
+
+
+def test_focal_outside_the_plausible_range_is_not_chosen():
+    # a 2.6x-side telephoto: outside the default (0.5, 2.0) x side range
+    rot = rotation(30, 12)
+    segs = manhattan_segments(rot, 2.6 * 640, PP)
+    vp = estimate_vanishing_points(segs, (480, 640))
+    assert not vp.found or vp.focal <= 2.0 * 640 * (1 + 1e-9)
+    wide = estimate_vanishing_points(segs, (480, 640), options=VanishingOptions(
+        focal_range=(0.3, 4.0)))
+    assert abs(wide.focal - 2.6 * 640) / (2.6 * 640) < 0.1
+
+
+def test_tilt_limit_keeps_the_vertical_near_the_image_vertical():
+    rot = rotation(30, 50)  # the true vertical is 50 degrees from the camera's y axis
+    segs = manhattan_segments(rot, 500.0, PP, outliers=10)
+    free = estimate_vanishing_points(segs, (480, 640))
+    assert np.degrees(np.arccos(abs(free.directions[0, 1]))) > 35
+    vp = estimate_vanishing_points(segs, (480, 640), options=VanishingOptions(max_tilt_deg=30))
+    if vp.found:
+        assert np.degrees(np.arccos(abs(vp.directions[0, 1]))) <= 30 + 1e-6
+
+
+def test_no_triplet_within_the_tilt_limit_is_not_found():
+    segs = manhattan_segments(rotation(30, 50), 500.0, PP)
+    vp = estimate_vanishing_points(segs, (480, 640), options=VanishingOptions(max_tilt_deg=1e-3))
+    assert not vp.found and "vertical within" in vp.reason
+
+
+@pytest.mark.parametrize("kw, match", [({"focal_range": (2.0, 0.5)}, "focal_range"),
+                                       ({"focal_range": (0.0, 2.0)}, "focal_range"),
+                                       ({"max_tilt_deg": 0.0}, "max_tilt_deg")])
+def test_bad_prior_options_raise(kw, match):
+    segs = manhattan_segments(rotation(30, 12), 500.0, PP)
+    with pytest.raises(WorkbenchError, match=match):
+        estimate_vanishing_points(segs, (480, 640), options=VanishingOptions(**kw))

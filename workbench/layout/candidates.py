@@ -30,7 +30,13 @@ __all__ = [
     "label_grid",
     "box_lines",
     "face_polygons",
+    "SWAP_ROLES",
+    "family_vp",
+    "generate_candidate_families",
 ]
+
+#: Row order of ``vp_image`` with the lateral and depth vanishing points' roles swapped.
+SWAP_ROLES: tuple[int, int, int] = (0, 2, 1)
 
 
 @dataclass(frozen=True)
@@ -45,10 +51,19 @@ class CandidateOptions:
     dummy_margin : float
         Dummy rays cross the sampling line this fraction of the image size beyond
         the image. Default 0.5.
+    swap_roles : bool
+        Also generate the box family with the two horizontal vanishing points'
+        roles swapped (the far wall faces the other horizontal direction) when
+        both are finite; the scorer ranks the two families together
+        (:func:`generate_candidate_families`). Which horizontal point is the
+        depth one is ambiguous when the camera looks into a corner; a wrong
+        choice makes every candidate name the walls wrongly. Default False:
+        measured worse on Hedau (5-fold CV 17.49 % against 16.94 %, docs/layout.md).
     """
 
     n_rays: int = 7
     dummy_margin: float = 0.5
+    swap_roles: bool = False
 
 
 @dataclass
@@ -65,14 +80,41 @@ class Candidates:
         outside the image.
     vp_image : (3, 3) float64 ndarray
         Homogeneous vertical, lateral and depth vanishing points.
+    family : (C,) int8 ndarray or None
+        Per candidate 0 (the roles of ``vp_image``) or 1 (lateral and depth
+        swapped: its boxes live in ``family_vp(vp_image, 1)``); None means all 0.
     """
 
     params: np.ndarray
     corners: np.ndarray
     vp_image: np.ndarray
+    family: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.params.shape[0])
+
+    def families(self) -> np.ndarray:
+        """(C,) int8 family of every candidate (zeros when there is one family)."""
+        if self.family is None:
+            return np.zeros(len(self), np.int8)
+        return self.family
+
+    def vp_of(self, index: int) -> np.ndarray:
+        """(3, 3) vanishing points (vertical, lateral, depth) of candidate ``index``."""
+        return family_vp(self.vp_image, int(self.families()[index]))
+
+
+def family_vp(vp_image: np.ndarray, family: int) -> np.ndarray:
+    """Vanishing points of a candidate family: 0 as given, 1 lateral and depth swapped.
+
+    Examples
+    --------
+    >>> vp = np.array([[0., 1., 0.], [900., 40., 1.], [50., 40., 1.]])
+    >>> family_vp(vp, 1)[2].tolist()
+    [900.0, 40.0, 1.0]
+    """
+    vp_image = np.asarray(vp_image, float)
+    return vp_image[list(SWAP_ROLES)] if family else vp_image
 
 
 def _range_on_line(v, e, u, width, height):
@@ -216,6 +258,35 @@ def generate_candidates(vp_image: np.ndarray, width: int, height: int, *,
     grid = np.stack(np.meshgrid(l_neg, l_pos, t_neg, t_pos, indexing="ij"), -1).reshape(-1, 4)
     corners = _corners(box_lines(vp_image, grid))
     return Candidates(params=grid, corners=corners, vp_image=vp_image)
+
+
+def generate_candidate_families(vp_image: np.ndarray, width: int, height: int, *,
+                                options: CandidateOptions | None = None) -> Candidates:
+    """Candidates of both horizontal role assignments (``options.swap_roles``).
+
+    Family 0 is :func:`generate_candidates` of ``vp_image``; family 1 (only when
+    ``swap_roles`` is set and the lateral vanishing point is finite) that of
+    ``family_vp(vp_image, 1)``. ``params`` of a family-1 candidate are ray
+    offsets in the swapped frame.
+
+    Examples
+    --------
+    >>> vp = np.array([[0., 1., 0.], [300., 40., 1.], [50., 40., 1.]])
+    >>> c = generate_candidate_families(vp, 100, 80, options=CandidateOptions(
+    ...     n_rays=2, swap_roles=True))
+    >>> len(c), np.bincount(c.families()).tolist()  # swapped: vp3 right of the image
+    (108, [81, 27])
+    """
+    opts = options or CandidateOptions()
+    vp_image = np.asarray(vp_image, float)
+    first = generate_candidates(vp_image, width, height, options=opts)
+    lat = vp_image[1]
+    if not opts.swap_roles or abs(lat[2]) < 1e-9 * max(np.abs(lat).max(), 1e-300):
+        return Candidates(first.params, first.corners, vp_image, np.zeros(len(first), np.int8))
+    second = generate_candidates(family_vp(vp_image, 1), width, height, options=opts)
+    return Candidates(np.concatenate([first.params, second.params]),
+                      np.concatenate([first.corners, second.corners]), vp_image,
+                      np.repeat(np.array([0, 1], np.int8), [len(first), len(second)]))
 
 
 def label_grid(vp_image: np.ndarray, params: np.ndarray, xy: np.ndarray) -> np.ndarray:

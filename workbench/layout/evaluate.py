@@ -94,7 +94,9 @@ def _score_one(name: str, label_map: np.ndarray, fields: np.ndarray, found: bool
         from workbench.layout.candidates import label_grid
 
         yy, xx = np.mgrid[0:h, 0:w]
-        lm = label_grid(result.vp_image, result.first_pass[None],
+        vp = (result.first_pass_vp_image if result.first_pass_vp_image is not None
+              else result.vp_image)
+        lm = label_grid(vp, result.first_pass[None],
                         np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
         row["hedau_pixel_error_single_pass"] = hedau_pixel_error(lm.reshape(h, w),
                                                                  fields).error

@@ -99,7 +99,8 @@ def plot_candidate_grid(image: np.ndarray, layout, *, n: int = 25):
             continue
         c = layout.candidates[i]
         ax.imshow(image)
-        for poly in face_polygons(layout.vp_image, c.params, w, h).values():
+        vp = c.vp_image if c.vp_image is not None else layout.vp_image
+        for poly in face_polygons(vp, c.params, w, h).values():
             ax.fill(poly[:, 0], poly[:, 1], fill=False, ec="r", lw=1)
         ax.set_title(f"#{i + 1}: {c.score:.2f}", fontsize=7)
     fig.tight_layout()

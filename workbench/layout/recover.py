@@ -21,12 +21,14 @@ from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 from workbench.layout._kernels import argmax_last_kernel
 from workbench.layout.candidates import (
+    SWAP_ROLES,
     Candidates,
     _corners,
     box_lines,
     candidate_features_fast,
     face_polygons,
-    generate_candidates,
+    family_vp,
+    generate_candidate_families,
     label_grid,
 )
 from workbench.layout.lines import detect_lines
@@ -35,6 +37,7 @@ from workbench.layout.options import LayoutOptions
 from workbench.layout.scoring import (
     BOUNDARY_CHANNELS,
     ScorerFit,
+    family_channels,
     grid_channels,
     grid_points,
     resize_channels,
@@ -64,11 +67,16 @@ class RankedCandidate:
         Middle-wall corners TL, TR, BR, BL in pixels (may be outside the image).
     score : float
         Learned score (higher is better).
+    vp_image : (3, 3) ndarray or None
+        Vertical, lateral, depth vanishing points the ray offsets refer to; None
+        means the layout's ``vp_image``. With ``CandidateOptions.swap_roles`` a
+        candidate of the other family has the horizontal points swapped.
     """
 
     params: np.ndarray
     corners: np.ndarray
     score: float
+    vp_image: np.ndarray | None = None
 
 
 @dataclass
@@ -98,7 +106,9 @@ class RoomLayout:
         Arg-max surface label (FACE_CODES, object = 6).
     vp : (3, 3) ndarray
         Rows: unit vanishing directions in the camera frame (x right, y down, z
-        forward): vertical, lateral, depth.
+        forward): vertical, lateral, depth. Depth is the direction the best box's
+        middle wall faces (with ``CandidateOptions.swap_roles`` either horizontal
+        one; without, the one nearest the image centre).
     vp_image : (3, 3) ndarray
         Homogeneous image points of ``vp`` in pixels.
     focal : float
@@ -116,6 +126,8 @@ class RoomLayout:
     first_pass : (4,) ndarray or None
         Ray offsets of the best box before the re-estimation pass (None when the
         pass did not run); compare it with ``best.params``.
+    first_pass_vp_image : (3, 3) ndarray or None
+        The vanishing points ``first_pass`` refers to (its candidate family).
     """
 
     found: bool
@@ -135,6 +147,7 @@ class RoomLayout:
     image_scale: float = 1.0
     timings: dict = field(default_factory=dict)
     first_pass: np.ndarray | None = None
+    first_pass_vp_image: np.ndarray | None = None
 
     @property
     def best(self) -> RankedCandidate | None:
@@ -197,6 +210,17 @@ def _refine(vp_image, best, steps, xy, channels, scorer, rounds, opts_grid):
     return p, s_best
 
 
+def _score_families(cands, idx, xy, channels, scorer, opts_grid, boundary_scale=1.0):
+    """Scores of ``cands.params[idx]``, each in its family's vanishing points and channels."""
+    out = np.empty(len(idx))
+    fam = cands.families()[idx]
+    for k in np.unique(fam):
+        sel = fam == k
+        out[sel] = _score(family_vp(cands.vp_image, int(k)), cands.params[idx[sel]], xy,
+                          family_channels(channels, int(k)), scorer, opts_grid, boundary_scale)
+    return out
+
+
 @dataclass
 class _Ranked:
     cands: Candidates
@@ -205,48 +229,63 @@ class _Ranked:
     refined: np.ndarray
     refined_score: float
     region_x: list | None = None
+    refined_family: int = 0
+
+    @property
+    def vp_image(self) -> np.ndarray:
+        """(3, 3) vanishing points (vertical, lateral, depth) of the refined box's family."""
+        return family_vp(self.cands.vp_image, self.refined_family)
 
 
 def rank_candidates(vp_image: np.ndarray, width: int, height: int, conf_small: np.ndarray,
                     line_maps: np.ndarray, scorer: ScorerFit, opts: LayoutOptions, *,
                     subset: np.ndarray | None = None, start: np.ndarray | None = None,
-                    cands: Candidates | None = None) -> _Ranked:
+                    cands: Candidates | None = None, start_family: int = 0) -> _Ranked:
     """Score the box candidates (coarse to fine) and refine the best by local search.
 
+    With ``opts.candidates.swap_roles`` both horizontal role assignments compete
+    (:func:`~workbench.layout.candidates.generate_candidate_families`); the result's
+    ``refined_family`` and ``vp_image`` say which one the refined box belongs to.
     ``subset`` re-scores only those candidate indices on the fine grid (the
     others get ``-inf``); ``start`` is an extra box (e.g. the previous pass's
-    refined one) that competes with the best candidate as the refinement seed.
+    refined one, of family ``start_family``) that competes with the best
+    candidate as the refinement seed.
     """
     if cands is None:
-        cands = generate_candidates(vp_image, width, height, options=opts.candidates)
+        cands = generate_candidate_families(vp_image, width, height, options=opts.candidates)
     xy = grid_points(width, height, opts.scoring)
     channels = grid_channels(conf_small, line_maps, opts.scoring)
     cf = max(1, int(opts.scoring.coarse_factor))
     scores = np.full(len(cands), -np.inf)
+    everything = np.arange(len(cands))
     if subset is not None:
-        scores[subset] = _score(vp_image, cands.params[subset], xy, channels, scorer,
-                                opts.scoring)
+        subset = np.asarray(subset)
+        scores[subset] = _score_families(cands, subset, xy, channels, scorer, opts.scoring)
     elif cf > 1 and len(cands) > opts.scoring.n_fine:
         coarse = replace(opts.scoring, grid_w=max(4, opts.scoring.grid_w // cf),
                          grid_h=max(4, opts.scoring.grid_h // cf))
-        s_coarse = _score(vp_image, cands.params, grid_points(width, height, coarse),
-                          grid_channels(conf_small, line_maps, coarse), scorer, coarse,
-                          boundary_scale=1.0 / cf)
+        s_coarse = _score_families(cands, everything, grid_points(width, height, coarse),
+                                   grid_channels(conf_small, line_maps, coarse), scorer, coarse,
+                                   boundary_scale=1.0 / cf)
         keep = np.argsort(-s_coarse, kind="stable")[: opts.scoring.n_fine]
-        scores[keep] = _score(vp_image, cands.params[keep], xy, channels, scorer, opts.scoring)
+        scores[keep] = _score_families(cands, keep, xy, channels, scorer, opts.scoring)
     else:
-        scores = _score(vp_image, cands.params, xy, channels, scorer, opts.scoring)
+        scores = _score_families(cands, everything, xy, channels, scorer, opts.scoring)
     order = np.argsort(-scores, kind="stable")
     best = cands.params[order[0]]
+    family = int(cands.families()[order[0]])
     if start is not None:
-        s_start = _score(vp_image, np.asarray(start, float)[None], xy, channels, scorer,
-                         opts.scoring)[0]
+        s_start = _score(family_vp(cands.vp_image, start_family),
+                         np.asarray(start, float)[None], xy,
+                         family_channels(channels, start_family), scorer, opts.scoring)[0]
         if s_start > scores[order[0]]:
-            best = np.asarray(start, float)
-    span = np.ptp(cands.params, axis=0) / (opts.candidates.n_rays + 2)
-    refined, s_ref = _refine(vp_image, best, np.maximum(span, 1.0), xy, channels, scorer,
-                             opts.refine_rounds, opts.scoring)
-    return _Ranked(cands, scores, order, refined, float(s_ref))
+            best, family = np.asarray(start, float), int(start_family)
+    mine = cands.families() == family
+    span = np.ptp(cands.params[mine], axis=0) / (opts.candidates.n_rays + 2)
+    refined, s_ref = _refine(family_vp(cands.vp_image, family), best, np.maximum(span, 1.0), xy,
+                             family_channels(channels, family), scorer, opts.refine_rounds,
+                             opts.scoring)
+    return _Ranked(cands, scores, order, refined, float(s_ref), refined_family=family)
 
 
 def box_label_map_small(ctx: SurfaceContext, vp_image: np.ndarray, params: np.ndarray
@@ -431,33 +470,42 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     ranked = rank_candidates(vps.vp_image, w, h, conf_small, ctx.line_maps, model.scorer, opts)
     ranked.region_x = region_x
     timings["scoring"] = time.perf_counter() - t
-    first_pass = None
+    first_pass = first_pass_vp = None
     if model.surface2 is not None and model.scorer2 is not None and opts.reestimate:
-        first_pass = ranked.refined
+        first_pass, first_pass_vp = ranked.refined, ranked.vp_image
         t = time.perf_counter()
-        conf_small = reestimated_confidences(ctx, model, vps.vp_image, ranked.refined,
+        conf_small = reestimated_confidences(ctx, model, ranked.vp_image, ranked.refined,
                                              ranked.region_x)
         timings["reestimate_surface"] = time.perf_counter() - t
         t = time.perf_counter()
         ranked = rank_candidates(vps.vp_image, w, h, conf_small, ctx.line_maps, model.scorer2,
                                  opts, subset=ranked.order[: opts.scoring.n_fine],
-                                 start=ranked.refined, cands=ranked.cands)
+                                 start=ranked.refined, cands=ranked.cands,
+                                 start_family=ranked.refined_family)
         timings["reestimate_scoring"] = time.perf_counter() - t
 
     t = time.perf_counter()
     cands, scores, order, refined, s_ref = (ranked.cands, ranked.scores, ranked.order,
                                             ranked.refined, ranked.refined_score)
-    top = [RankedCandidate(refined, _corners(box_lines(vps.vp_image, refined[None]))[0],
-                           float(s_ref))]
+    vp_image = ranked.vp_image
+    fam = cands.families()
+    top = [RankedCandidate(refined, _corners(box_lines(vp_image, refined[None]))[0],
+                           float(s_ref), vp_image)]
     for i in order[: opts.top_k]:
         if len(top) >= opts.top_k:
             break
-        if np.allclose(cands.params[i], refined) or not np.isfinite(scores[i]):
+        if not np.isfinite(scores[i]) or (fam[i] == ranked.refined_family
+                                          and np.allclose(cands.params[i], refined)):
             continue
-        top.append(RankedCandidate(cands.params[i], cands.corners[i], float(scores[i])))
-    faces = face_polygons(vps.vp_image, refined, w, h)
+        top.append(RankedCandidate(cands.params[i], cands.corners[i], float(scores[i]),
+                                   cands.vp_of(i)))
+    directions, membership = vps.directions, vps.membership
+    if ranked.refined_family:
+        directions = directions[list(SWAP_ROLES)]
+        membership = np.where(membership > 0, 3 - membership, membership)
+    faces = face_polygons(vp_image, refined, w, h)
     yy, xx = np.mgrid[0:h, 0:w]
-    label_map = label_grid(vps.vp_image, refined[None],
+    label_map = label_grid(vp_image, refined[None],
                            np.column_stack([xx.ravel(), yy.ravel()]).astype(float))[0]
     label_map = label_map.reshape(h, w)
     # bilinear weights sum to one, so the per-pixel distributions stay normalised
@@ -468,7 +516,8 @@ def recover(image: np.ndarray, *, model: LayoutModel | str | None = None,
     return RoomLayout(
         True, "", faces=faces, corners=_key_points(faces, w, h), candidates=top,
         label_map=label_map, confidences=conf.astype(np.float32), surface_labels=surface_labels,
-        vp=vps.directions, vp_image=vps.vp_image, focal=vps.focal,
+        vp=directions, vp_image=vp_image, focal=vps.focal,
         free_floor=_free_floor(label_map, surface_labels), segments=lines.segments,
-        membership=vps.membership, image_scale=scale, timings=timings, first_pass=first_pass,
+        membership=membership, image_scale=scale, timings=timings, first_pass=first_pass,
+        first_pass_vp_image=first_pass_vp,
     )

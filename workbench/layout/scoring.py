@@ -29,7 +29,7 @@ from workbench.annotation import BOX_FACES, FACE_CODES
 
 __all__ = ["GRID_CHANNELS", "resize_channels", "ScoringOptions", "grid_points", "grid_channels",
            "candidate_features", "hedau_loss", "pixel_error_grid", "train_scorer",
-           "n_features", "expand_features", "FEATURE_SETS"]
+           "n_features", "expand_features", "FEATURE_SETS", "family_channels"]
 
 #: Per-point channels summed within each face.
 GRID_CHANNELS: tuple[str, ...] = (
@@ -50,8 +50,15 @@ def n_features() -> int:
 
 
 #: Feature sets of the scorer: 0 the raw sums (:func:`n_features`), 1 the raw sums
-#: plus per-face means (:func:`expand_features`).
-FEATURE_SETS: tuple[int, ...] = (0, 1)
+#: plus per-face means, 2 the raw sums plus per-face agreement and line-orientation
+#: ratios (:func:`expand_features`).
+FEATURE_SETS: tuple[int, ...] = (0, 1, 2)
+
+#: Line channels (of ``l_vert, l_lat, l_depth``) a face of a box contains: walls
+#: the vertical and the depth direction, the middle wall the vertical and the
+#: lateral one, floor and ceiling the two horizontal ones (Hedau 2009, sec. 4).
+FACE_LINE_DIRECTIONS: dict[str, tuple[int, int]] = {
+    "floor": (1, 2), "left": (0, 2), "middle": (0, 1), "right": (0, 2), "ceiling": (1, 2)}
 
 
 def expand_features(features: np.ndarray, feature_set: int = 1) -> np.ndarray:
@@ -62,14 +69,19 @@ def expand_features(features: np.ndarray, feature_set: int = 1) -> np.ndarray:
     confidently floor" — Hedau's strongest cue (the agreement of the box with the
     geometric-context labels). Feature set 1 appends, for every face, its six
     mean confidences and its four mean line densities (sum / area, 0 for an
-    absent face) and the face's presence indicator.
+    absent face) and the face's presence indicator. Feature set 2 appends, for
+    every face, Hedau's agreement cues: the mean confidence of the face's own
+    label inside the face and outside it (over its complement), and the share
+    of the face's line length that points at the two vanishing points its plane
+    contains (:data:`FACE_LINE_DIRECTIONS`), each 0 for an absent face (15
+    columns).
 
     Parameters
     ----------
     features : (C, n_features()) ndarray
         Raw candidate features.
     feature_set : int
-        0 returns ``features`` unchanged; 1 appends ``5 x 11`` columns.
+        0 returns ``features`` unchanged; 1 appends ``5 x 11`` columns, 2 ``5 x 3``.
 
     Returns
     -------
@@ -82,6 +94,10 @@ def expand_features(features: np.ndarray, feature_set: int = 1) -> np.ndarray:
     >>> e = expand_features(f)
     >>> e.shape[1] - n_features(), round(float(e[0, n_features()]), 3)
     (55, 0.8)
+    >>> f[0, 14] = 0.5                        # the other half is the left face, no floor
+    >>> e2 = expand_features(f, 2)
+    >>> e2.shape[1] - n_features(), e2[0, n_features():n_features() + 2].round(3).tolist()
+    (15, [0.8, 0.0])
     """
     f = np.asarray(features, np.float64)
     if feature_set == 0:
@@ -90,6 +106,23 @@ def expand_features(features: np.ndarray, feature_set: int = 1) -> np.ndarray:
         raise ValueError(f"unknown scorer feature set {feature_set}; known: {FEATURE_SETS}")
     k = len(GRID_CHANNELS)
     out = [f]
+    if feature_set == 2:
+        total = sum(f[:, j * k + 1:j * k + 6] for j in range(len(BOX_FACES)))
+        for j, face in enumerate(BOX_FACES):
+            area = f[:, j * k]
+            present = area > 0
+            own = f[:, j * k + 1 + j]  # the face's own label, summed over the face
+            inside = np.where(present, own / np.maximum(area, 1e-12), 0.0)
+            rest = 1.0 - area
+            outside = np.where(present & (rest > 1e-9),
+                               (total[:, j] - own) / np.maximum(rest, 1e-12), 0.0)
+            lines = f[:, j * k + 7:j * k + 11]
+            a, b = FACE_LINE_DIRECTIONS[face]
+            tot = lines.sum(1)
+            ratio = np.where(present & (tot > 1e-9),
+                             (lines[:, a] + lines[:, b]) / np.maximum(tot, 1e-12), 0.0)
+            out.append(np.column_stack([inside, outside, ratio]))
+        return np.concatenate(out, axis=1)
     for j in range(len(BOX_FACES)):
         area = f[:, j * k]
         present = area > 0
@@ -172,6 +205,29 @@ def grid_channels(confidences: np.ndarray, line_maps: np.ndarray, options: Scori
     p = conf.shape[0]
     weighted = lines[:, :3] * (1.0 - conf[:, 5:6])
     return np.column_stack([np.full(p, 1.0 / p), conf / p, lines, weighted]).astype(np.float32)
+
+
+def family_channels(channels: np.ndarray, family: int) -> np.ndarray:
+    """:func:`grid_channels` output for a candidate family's roles of the vanishing points.
+
+    Family 1 (lateral and depth vanishing points swapped,
+    :func:`~workbench.layout.candidates.family_vp`) swaps the lateral and depth
+    line channels (``l_lat``/``l_depth``, ``lw_lat``/``lw_depth``); family 0 is
+    returned as is.
+
+    Examples
+    --------
+    >>> ch = np.arange(len(GRID_CHANNELS), dtype=float)[None]
+    >>> family_channels(ch, 1)[0, [8, 9, 12, 13]].tolist()
+    [9.0, 8.0, 13.0, 12.0]
+    """
+    if not family:
+        return channels
+    perm = list(range(len(GRID_CHANNELS)))
+    for a, b in (("l_lat", "l_depth"), ("lw_lat", "lw_depth")):
+        i, j = GRID_CHANNELS.index(a), GRID_CHANNELS.index(b)
+        perm[i], perm[j] = j, i
+    return np.ascontiguousarray(channels[:, perm])
 
 
 def candidate_features(labels: np.ndarray, channels: np.ndarray, grid_shape: tuple[int, int]

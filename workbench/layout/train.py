@@ -24,7 +24,12 @@ import cv2
 import numpy as np
 
 from workbench.errors import WorkbenchError
-from workbench.layout.candidates import candidate_features_fast, generate_candidates, label_grid
+from workbench.layout.candidates import (
+    candidate_features_fast,
+    family_vp,
+    generate_candidate_families,
+    label_grid,
+)
 from workbench.layout.lines import detect_lines
 from workbench.layout.model_io import LayoutModel
 from workbench.layout.options import LayoutOptions
@@ -36,6 +41,7 @@ from workbench.layout.recover import (
 )
 from workbench.layout.scoring import (
     ScorerFit,
+    family_channels,
     grid_channels,
     grid_points,
     hedau_loss,
@@ -81,7 +87,8 @@ class TrainOptions:
     feature_set : int
         Scorer features (:func:`~workbench.layout.scoring.expand_features`):
         0 (default) the per-face sums, 1 plus per-face means (measured worse on
-        Hedau, 3-fold CV: 19.1 % against 17.8 %).
+        Hedau, 3-fold CV: 19.1 % against 17.8 %), 2 plus per-face agreement and
+        line-orientation ratios (measured worse, 5-fold CV: 18.06 % against 16.94 %).
     reestimate : bool
         Also fit Hedau's re-estimation stage (trees over region features plus
         the first box's faces, and a scorer over their confidences). Default True.
@@ -129,6 +136,10 @@ class PreparedImage:
     cand_params : (C, 4) ndarray or None
         Ray offsets of the kept candidates (their features are computed from
         them with the fused kernel at training time).
+    cand_family : (C,) int8 ndarray or None
+        Candidate family of each kept candidate (0, or 1 for the lateral and
+        depth vanishing points swapped, ``CandidateOptions.swap_roles``); None
+        means all 0.
     """
 
     name: str
@@ -141,19 +152,35 @@ class PreparedImage:
     vp_image: np.ndarray | None = None
     size: tuple | None = None
     cand_params: np.ndarray | None = None
+    cand_family: np.ndarray | None = None
 
     def candidate_features(self, channels: np.ndarray, options: LayoutOptions) -> np.ndarray:
-        """(C, n_features()) features of the kept candidates on :func:`grid_channels` output."""
+        """(C, n_features()) features of the kept candidates on :func:`grid_channels` output.
+
+        Each candidate is described in its family's roles of the vanishing points
+        (:func:`~workbench.layout.scoring.family_channels`).
+        """
         from workbench.layout.scoring import candidate_features, n_features
 
         shape = (options.scoring.grid_h, options.scoring.grid_w)
-        if self.cand_labels is not None:  # the labels path: the same bits as before
+        n = len(self.cand_loss)
+        fam = self.cand_family if self.cand_family is not None else np.zeros(n, np.int8)
+        if self.cand_labels is not None and not fam.any():  # the same bits as before
             return candidate_features(self.cand_labels, channels, shape)
-        xy = grid_points(self.size[0], self.size[1], options.scoring)
-        out = np.empty((len(self.cand_params), n_features()), np.float32)
-        for i in range(0, len(self.cand_params), options.scoring.chunk):
-            out[i:i + options.scoring.chunk] = candidate_features_fast(
-                self.vp_image, self.cand_params[i:i + options.scoring.chunk], xy, channels, shape)
+        out = np.empty((n, n_features()), np.float32)
+        xy = None
+        for k in np.unique(fam):
+            idx = np.flatnonzero(fam == k)
+            ch = family_channels(channels, int(k))
+            if self.cand_labels is not None:
+                out[idx] = candidate_features(self.cand_labels[idx], ch, shape)
+                continue
+            if xy is None:
+                xy = grid_points(self.size[0], self.size[1], options.scoring)
+            vp = family_vp(self.vp_image, int(k))
+            for i in range(0, len(idx), options.scoring.chunk):
+                j = idx[i:i + options.scoring.chunk]
+                out[j] = candidate_features_fast(vp, self.cand_params[j], xy, ch, shape)
         return out
 
 
@@ -188,16 +215,19 @@ def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
         rx.append(x)
         ry.append(y)
         rw.append(x[:, 19] * purity)
-    cands = generate_candidates(vps.vp_image, w, h, options=options.candidates)
+    cands = generate_candidate_families(vps.vp_image, w, h, options=options.candidates)
+    fam = cands.families()
     xy = grid_points(w, h, options.scoring)
     gt = _gt_grid(fields, xy)
-    losses, labs = [], []
-    for i in range(0, len(cands), options.scoring.chunk):
-        lab = label_grid(vps.vp_image, cands.params[i:i + options.scoring.chunk], xy)
-        losses.append(hedau_loss(lab, gt, xy))
-        labs.append(lab)
-    loss = np.concatenate(losses)
-    lab = np.concatenate(labs)
+    loss = np.empty(len(cands))
+    lab = np.empty((len(cands), len(xy)), np.uint8)
+    for k in np.unique(fam):
+        idx = np.flatnonzero(fam == k)
+        vp = family_vp(vps.vp_image, int(k))
+        for i in range(0, len(idx), options.scoring.chunk):
+            j = idx[i:i + options.scoring.chunk]
+            lab[j] = label_grid(vp, cands.params[j], xy)
+            loss[j] = hedau_loss(lab[j], gt, xy)
     if n_keep <= 0 or n_keep >= len(loss):
         keep = np.arange(len(loss))
     else:
@@ -209,7 +239,7 @@ def prepare_image(image: np.ndarray, fields: np.ndarray, labels: np.ndarray, *,
     ctx.segmentations = [s.astype(np.int32) for s in ctx.segmentations]
     labels_kept = None if len(keep) == len(loss) else lab[keep]
     return PreparedImage(name, rx, ry, rw, ctx, labels_kept, loss[keep], vps.vp_image, (w, h),
-                         cands.params[keep].copy())
+                         cands.params[keep].copy(), fam[keep].copy())
 
 
 def fit_surface(prepared: Sequence[PreparedImage], options: TrainOptions,
@@ -310,7 +340,7 @@ def _fit_reestimation(prepared, confs, scorer, inner, folds, *, options, train, 
                                  "again with this version of prepare_image")
         ranked = rank_candidates(p.vp_image, p.size[0], p.size[1], conf, p.ctx.line_maps,
                                  scorer, options)
-        box = box_label_map_small(p.ctx, p.vp_image, ranked.refined)
+        box = box_label_map_small(p.ctx, ranked.vp_image, ranked.refined)
         x2.append([np.column_stack([x, layout_region_features(seg, box)])
                    for x, seg in zip(p.region_x, p.ctx.segmentations)])
     log(f"re-estimation: first-pass boxes {time.perf_counter() - t:.1f} s")

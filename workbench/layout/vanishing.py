@@ -62,6 +62,16 @@ class VanishingOptions:
         Default 8.
     min_segments : int
         Fewer segments than this -> not found. Default 8.
+    focal_range : (float, float)
+        Plausible focal lengths as multiples of the longer image side when the
+        focal is unknown (0.5-2.0: a 35 mm-equivalent lens of 18-72 mm);
+        hypotheses and refinements outside are rejected. Default (0.5, 2.0);
+        (0.3, 4.0) before, when wrong triplets with focals far outside it won on
+        Hedau images (5-fold CV pixel error 18.2 % -> 16.9 %, docs/layout.md).
+    max_tilt_deg : float
+        Largest angle between the vertical direction and the camera's y axis
+        (the camera's pitch / roll away from upright); triplets tilted more are
+        rejected. Default 90 (no limit).
     rng : int
         Seed of the hypothesis sampler (results are deterministic). Default 0.
     """
@@ -72,6 +82,8 @@ class VanishingOptions:
     refine_steps: int = 3
     n_refine: int = 8
     min_segments: int = 8
+    focal_range: tuple[float, float] = (0.5, 2.0)
+    max_tilt_deg: float = 90.0
     rng: int = 0
 
 
@@ -321,6 +333,12 @@ def estimate_vanishing_points(
         raise WorkbenchError(f"image_shape must be positive (H, W), got {image_shape}")
     if focal is not None and not (np.isfinite(focal) and focal > 0):
         raise WorkbenchError(f"focal must be a positive number of pixels, got {focal}")
+    f_lo, f_hi = (float(v) for v in opts.focal_range)
+    if not 0.0 < f_lo < f_hi:
+        raise WorkbenchError(f"focal_range must be (low, high) with 0 < low < high, got "
+                             f"{opts.focal_range}")
+    if not 0.0 < opts.max_tilt_deg <= 90.0:
+        raise WorkbenchError(f"max_tilt_deg must be in (0, 90], got {opts.max_tilt_deg}")
     pp = np.array(principal_point if principal_point is not None else (w / 2.0, h / 2.0), float)
     f0 = float(focal) if focal is not None else float(max(h, w))
     lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
@@ -336,8 +354,10 @@ def estimate_vanishing_points(
     thr = np.sin(np.deg2rad(opts.angle_thr_deg))
     rng = np.random.default_rng(opts.rng)
     p = lengths / lengths.sum()
-    focals = [f0] if focal is not None else [f * max(h, w) for f in opts.focal_factors]
-    hyp_v, hyp_f = [], []
+    focals = [f0] if focal is not None else [
+        f * max(h, w) for f in opts.focal_factors if f_lo <= f <= f_hi] or [
+        float(np.clip(1.0, f_lo, f_hi)) * max(h, w)]
+    hyp_v, hyp_f, hyp_t = [], [], []
     for fh in focals:  # 3-segment minimal sets at fixed focal hypotheses
         n = _normals(segs, fh, pp)
         idx = rng.choice(n_seg, size=(opts.n_hypotheses, 3), p=p)
@@ -350,6 +370,7 @@ def estimate_vanishing_points(
         dirs = np.stack([d1, d2, np.cross(d1, d2)], axis=1)[ok]
         hyp_v.append(directions_to_image(dirs, fh, pp))
         hyp_f.append(np.full(len(dirs), fh))
+        hyp_t.append(np.abs(dirs[..., 1]).max(axis=1))
     if focal is None:  # 4-segment minimal sets: two VPs, the focal from their orthogonality
         hl = np.cross(np.column_stack([segs[:, 0:2], np.ones(n_seg)]),
                       np.column_stack([segs[:, 2:4], np.ones(n_seg)]))
@@ -364,7 +385,7 @@ def estimate_vanishing_points(
             f2 = -(a * b).sum(1)
             fa = np.sqrt(np.where(f2 > 0, f2, np.nan))
         side = max(h, w)
-        ok &= np.isfinite(fa) & (fa > 0.3 * side) & (fa < 4.0 * side)
+        ok &= np.isfinite(fa) & (fa > f_lo * side) & (fa < f_hi * side)
         fa, a, b = fa[ok], a[ok], b[ok]
         d1 = _normalise(np.column_stack([a, fa]))
         d2 = _normalise(np.column_stack([b, fa]))
@@ -372,29 +393,48 @@ def estimate_vanishing_points(
         dirs = np.stack([d1, d2, d3], axis=1)
         hyp_v.append(directions_to_image(dirs, fa[:, None], pp))
         hyp_f.append(fa)
+        hyp_t.append(np.abs(dirs[..., 1]).max(axis=1))
     hv = np.concatenate(hyp_v)
     hf = np.concatenate(hyp_f)
     if len(hv) == 0:
         empty.reason = "line segments are degenerate (all collinear); no Manhattan triplet"
         return empty
     scores = _hypothesis_support(segs, hv, lengths, thr)
+    # the vertical is the direction nearest the image's y axis: |d_y| >= cos(max tilt)
+    cos_tilt = np.cos(np.deg2rad(opts.max_tilt_deg)) - 1e-12
+    upright = np.concatenate(hyp_t) >= cos_tilt
+    scores = np.where(upright, scores, -np.inf)
+    if not upright.any():
+        empty.reason = (f"no Manhattan triplet with the vertical within {opts.max_tilt_deg} "
+                        "degrees of the image's vertical")
+        return empty
     best = (-np.inf, None, None)
     for i in np.argsort(-scores)[: opts.n_refine]:  # refine the best few, keep the best
+        if not np.isfinite(scores[i]):
+            break
         fb = float(hf[i])
         vb = hv[i]
         d0 = _orthogonalise(_normalise(np.column_stack([
             (vb[:, 0] - pp[0] * vb[:, 2]) / fb, (vb[:, 1] - pp[1] * vb[:, 2]) / fb, vb[:, 2]])))
         d0, s0 = _refine(d0, segs, lengths, fb, pp, thr, opts.refine_steps)
-        if s0 > best[0]:
+        if s0 > best[0] and np.abs(d0[:, 1]).max() >= cos_tilt:
             best = (s0, d0, fb)
     score, d, fbest = best
+    if d is None:
+        empty.reason = (f"no Manhattan triplet with the vertical within {opts.max_tilt_deg} "
+                        "degrees of the image's vertical")
+        return empty
     if focal is None:
         v_img = directions_to_image(d, fbest, pp)
         for fh in fbest * np.geomspace(0.8, 1.25, 9):
+            if not f_lo * max(h, w) <= fh <= f_hi * max(h, w):
+                continue
             dh = _orthogonalise(_normalise(np.column_stack([
                 (v_img[:, 0] - pp[0] * v_img[:, 2]) / fh,
                 (v_img[:, 1] - pp[1] * v_img[:, 2]) / fh, v_img[:, 2]])))
             dh, sh = _refine(dh, segs, lengths, fh, pp, thr, opts.refine_steps)
+            if np.abs(dh[:, 1]).max() < cos_tilt:
+                continue
             # a faint prior towards the default focal breaks ties when it is unobservable
             sh *= 1.0 - 1e-3 * abs(np.log(fh / f0))
             if sh > score * (1.0 - 1e-3 * abs(np.log(fbest / f0))):
