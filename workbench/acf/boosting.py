@@ -41,11 +41,14 @@ class BoostedTrees:
     def n_weak(self) -> int:
         return int(self.fids.shape[0])
 
+    def leaf_values(self, x: np.ndarray) -> np.ndarray:
+        """Each tree's leaf value for raw features ``x (n, F)`` -> (n, n_weak)."""
+        leaves = tree_leaves(x, self.fids, self.thrs)
+        return self.hs[np.arange(self.n_weak)[None, :], leaves]
+
     def scores(self, x: np.ndarray) -> np.ndarray:
         """Full (no cascade) scores of raw features ``x (n, F)`` -> (n,)."""
-        leaves = tree_leaves(x, self.fids, self.thrs)
-        return np.take_along_axis(self.hs[None, :, :].repeat(len(x), 0),
-                                  leaves[:, :, None], 2)[:, :, 0].sum(axis=1)
+        return self.leaf_values(x).sum(axis=1)
 
 
 def train_boosted(

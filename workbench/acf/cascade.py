@@ -29,7 +29,6 @@ import numpy as np
 from workbench.acf._kernels import window_features
 from workbench.acf.boosting import BoostedTrees
 from workbench.acf.regression import windows_near
-from workbench.acf.trees import tree_leaves
 from workbench.errors import WorkbenchError
 
 __all__ = ["running_scores", "mip_trace", "fit_rejection_traces"]
@@ -48,9 +47,7 @@ def running_scores(trees: BoostedTrees, x: np.ndarray) -> np.ndarray:
     (n, n_weak) float32 ndarray; the last column is the window's score
     """
     x = np.asarray(x, np.float32).reshape(len(x), -1)
-    leaves = tree_leaves(x, trees.fids, trees.thrs)
-    steps = np.asarray(trees.hs, np.float32)[np.arange(trees.n_weak)[None, :], leaves]
-    return np.cumsum(steps, axis=1, dtype=np.float32)
+    return np.cumsum(trees.leaf_values(x), axis=1, dtype=np.float32)
 
 
 def _prune(running: np.ndarray, starts: np.ndarray, alive: np.ndarray
