@@ -75,6 +75,26 @@ def test_overlay_is_a_50_50_blend():
     np.testing.assert_array_equal(overlay_image(img, np.zeros((60, 80, 6), np.float32)), img)
 
 
+def test_gating_passes_everything_when_the_layout_was_not_found():
+    door = np.array([[10, 15, 10, 32], [10, 0, 10, 8]], float)
+    not_found = np.full((60, 80, 6), 1 / 6, np.float32)  # what recover() gives then
+    assert gate_mask(door, not_found, "door").all()
+    assert gate_mask(door, np.zeros((60, 80, 6), np.float32), "text").all()
+    everything_ceiling = np.zeros((60, 80, 6), np.float32)
+    everything_ceiling[..., 4] = 1  # uniform, but it does say where doors cannot be
+    assert not gate_mask(door, everything_ceiling, "door").any()
+
+
+def test_an_object_before_the_wall_counts_as_wall_for_the_door_centre():
+    lm = _room()
+    lm[15:47, 10:20] = 6  # the surface labeller calls the door leaf an object
+    conf = layout_confidences(lm, (60, 80))
+    door = np.array([[10, 15, 10, 32]], float)
+    assert gate_mask(door, conf, "door").tolist() == [True]
+    lm[15:47, 10:20] = 1  # but a "door" whose centre is floor is still dropped
+    assert gate_mask(door, layout_confidences(lm, (60, 80)), "door").tolist() == [False]
+
+
 def test_gating_keeps_doors_on_walls_standing_on_the_floor():
     conf = layout_confidences(_room(), (60, 80))
     boxes = np.array([[10, 15, 10, 32],   # on the wall, bottom at the floor line: kept

@@ -137,7 +137,8 @@ class Gate:
 
     Attributes
     ----------
-    min_wall : float, minimum wall confidence (left + middle + right) at the box centre
+    min_wall : float, minimum confidence of a wall or of an object in front of one
+        (left + middle + right + object) at the box centre
     max_ceiling : float, maximum ceiling confidence at the box centre
     min_floor_bottom : float or None, minimum floor confidence somewhere in the band of
         +-15 % of the box height around its bottom edge (None = no floor rule)
@@ -162,13 +163,19 @@ GATES: dict[str, Gate] = {
 def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarray:
     """Which boxes of class ``label`` lie where the class can be (``prior`` mode).
 
-    Doors: the centre on a wall (wall confidence >= 0.3, ceiling < 0.5), mostly
-    off the ceiling (mean ceiling confidence over the box < 0.3) and off the floor
-    (mean floor confidence over the upper 2/3 of the box < 0.3), and floor
+    Doors: the centre on a wall (wall or object confidence >= 0.3 — the surface
+    labeller often calls a door leaf or frame an object standing before the
+    wall — and ceiling < 0.5), mostly off the ceiling (mean ceiling confidence over
+    the box < 0.3) and off the floor (mean floor confidence over the upper 2/3 of
+    the box < 0.3), and floor
     confidence >= 0.2 somewhere in the band of +-15 % of the height around the
     bottom edge (doors stand on the floor line; a box cut by the image bottom
     passes). Text plates: the same without the floor-line rule. Other classes
     (signs hang anywhere, exit signs from ceilings) are not gated (:data:`GATES`).
+    Nor is anything in an image whose confidences are all the same: a layout that
+    was not found (:func:`workbench.layout.recover` returns 1/6 for every face and
+    pixel) says nothing about where a door can be, and its floor confidence of
+    1/6 would otherwise fail every door's floor-line rule.
 
     Parameters
     ----------
@@ -186,16 +193,18 @@ def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarra
     >>> gate_mask(np.array([[10, 15, 10, 32], [10, 2, 10, 20], [10, 40, 8, 18.]]), conf,
     ...           "door").tolist()
     [True, False, False]
+    >>> gate_mask(np.array([[10, 40, 8, 18.]]), np.full((60, 80, 6), 1 / 6), "door").tolist()
+    [True]
     """
     n = len(boxes_xywh)
     rule = GATES.get(label)
-    if rule is None or n == 0:
+    if rule is None or n == 0 or _uninformative(conf):
         return np.ones(n, bool)
     h, w = conf.shape[:2]
     b = np.asarray(boxes_xywh, float).reshape(-1, 4)
     cx = np.clip((b[:, 0] + b[:, 2] / 2).astype(int), 0, w - 1)
     cy = np.clip((b[:, 1] + b[:, 3] / 2).astype(int), 0, h - 1)
-    wall = conf[cy, cx, 1:4].sum(axis=1)
+    wall = conf[cy, cx, 1:4].sum(axis=1) + conf[cy, cx, 5]  # walls and objects before them
     ceil = conf[cy, cx, 4]
     keep = (wall >= rule.min_wall) & (ceil < rule.max_ceiling)
     x0, x1 = _span(b[:, 0], b[:, 0] + b[:, 2], w)
@@ -212,6 +221,12 @@ def gate_mask(boxes_xywh: np.ndarray, conf: np.ndarray, label: str) -> np.ndarra
             at_border = b[i, 1] + b[i, 3] >= h - 2
             keep[i] = at_border or floor[fy0:fy1, x0[i]:x1[i]].max() >= rule.min_floor_bottom
     return keep
+
+
+def _uninformative(conf: np.ndarray) -> bool:
+    """Whether every confidence of every face and pixel is the same (1/6 from a layout
+    that was not found, or 0 where nothing is labelled): nothing to gate on."""
+    return bool(conf.max() - conf.min() < 1e-3)
 
 
 def _span(lo: np.ndarray, hi: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
