@@ -718,7 +718,7 @@ class _Navigate:
         the robot drives the old pass the way it was driven and the keyframes on
         the way are matched against it; away from the targets already tried. None
         when every loop is joined."""
-        from sim2d.slam.scan_matching import _scan_constraint
+        from sim2d.slam.scan_matching import scan_constraint
 
         slam = self.run.slam
         o = self.run.options
@@ -733,7 +733,7 @@ class _Navigate:
                      and all(np.hypot(*(poses[k, :2] - b)) >= 1.5 for b in self.revisited)]
             if not ahead:
                 continue
-            best = max(ahead, key=lambda k: _scan_constraint(kfs[k].scan.points()))
+            best = max(ahead, key=lambda k: scan_constraint(kfs[k].scan.points()))
             return poses[best, :2].copy()
         return None
 

@@ -42,7 +42,7 @@ from sim2d.slam.normals import N_NORMAL_BINS, surface_normals
 from sim2d.slam.se2 import wrap_angle
 from workbench.errors import WorkbenchError
 
-__all__ = ["LikelihoodField", "MatchOptions", "MatchResult", "match_scan"]
+__all__ = ["LikelihoodField", "MatchOptions", "MatchResult", "match_scan", "scan_constraint"]
 
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
@@ -344,10 +344,20 @@ def _refine(field: LikelihoodField, pts, pose, opt: MatchOptions):
     return pose, cov, r, constraint
 
 
-def _scan_constraint(pts: np.ndarray) -> float:
-    """Smallest eigenvalue of ``sum n n^T / N`` over the scan's local surface normals.
+def scan_constraint(pts: np.ndarray) -> float:
+    """How well a scan constrains a pose: the smallest eigenvalue of ``sum n n^T / N``
+    over the scan's local surface normals (the constraint figure of :class:`MatchResult`).
 
-    A straight corridor gives about 0 and a corner about 0.5.
+    A straight corridor gives about 0 (no constraint along it) and a corner about
+    0.5; active loop closing picks the key frame whose scan constrains best.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2, 41)
+    >>> corridor = np.r_[np.c_[t, np.full_like(t, 1.0)], np.c_[t, np.full_like(t, -1.0)]]
+    >>> corner = np.r_[np.c_[t, np.zeros_like(t)], np.c_[np.zeros_like(t), t]]
+    >>> scan_constraint(corridor) < 0.05 < 0.3 < scan_constraint(corner)
+    True
     """
     if len(pts) < 3:
         return 0.0
