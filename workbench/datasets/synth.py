@@ -29,6 +29,12 @@ dense ``fields`` / ``label_map`` out of the layout (polygons only); ``ds[i]`` re
 the full sample, dense maps included, and ``ds.extras(i)`` has ``depth``,
 ``wall_id``, ``instance_id`` and ``faces``.
 
+With a render-cache folder set (:mod:`workbench.datasets.render_cache`: its
+``set_directory`` or the ``WORKBENCH_RENDER_CACHE`` environment variable), each
+sample is rendered once and read back from disk afterwards, by this and by every
+other process: the image, the annotation and, when ``ds[i]`` or ``ds.extras(i)``
+asks for them, the dense maps. Cached samples equal rendered ones exactly.
+
 Examples
 --------
 >>> ds = load("rooms", n=2, seed=0, width=64, height=48)
@@ -42,12 +48,13 @@ import difflib
 import math
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from workbench.annotation import Annotation, Box, Sample
+from workbench.datasets import render_cache
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.scene._generators import look_at_yaw, random_corridor, random_room
@@ -160,6 +167,13 @@ class SynthDataset(Dataset):
         query = "&".join(f"{k}={v}" for k, v in opts.items() if v != known[k])
         self.name = f"synth:{preset}?n={n}&seed={seed}" + (f"&{query}" if query else "")
         self._render_opts = RenderOptions(realism=opts["realism"])
+        # every sample depends on these and its index only (not on n): the render-cache
+        # identity (tests/datasets/test_render_cache.py checks n for every preset)
+        self._identity = {"dataset": "synth", "preset": preset, "seed": self.seed,
+                          "width": self.width, "height": self.height, "options": opts,
+                          "render": asdict(self._render_opts)}
+        crop = opts.get("crop", 0)
+        self._shape = (crop, crop) if crop else (self.height, self.width)
         self._scenes: OrderedDict[int, _Scene] = OrderedDict()
         self._renderers: OrderedDict[tuple, Renderer] = OrderedDict()
         self._renders: OrderedDict[int, Rendering] = OrderedDict()
@@ -187,30 +201,100 @@ class SynthDataset(Dataset):
     def annotation(self, index: int) -> Annotation:
         i = self._check(index)
         r = self._renders.get(i)
-        if r is None:
-            r = self._render(i, shade=False)
-            self._keep(self._renders, i, r, 4)
-        return self._annotation(i, r, dense=False)
+        if r is not None:
+            return self._annotation(i, r, dense=False)
+        key = self._key(i)
+        if key is not None and (a := render_cache.load_annotation(key)) is not None:
+            return a
+        r = self._render(i, shade=False)
+        self._keep(self._renders, i, r, 4)
+        a = self._annotation(i, r, dense=False)
+        if key is not None:
+            render_cache.save_annotation(key, a)
+        return a
 
     def image(self, index: int) -> np.ndarray:
-        return self._full(self._check(index)).image  # type: ignore[return-value]
+        i = self._check(index)
+        r = self._renders.get(i)
+        if r is not None and r.image is not None:
+            return r.image
+        key = self._key(i)
+        if key is not None and (im := render_cache.load_image(key, self._shape)) is not None:
+            return im
+        return self._full(i, key=key).image  # type: ignore[return-value]
 
     def extras(self, index: int) -> dict[str, np.ndarray]:
-        return self._full(self._check(index)).extras()
+        i = self._check(index)
+        r, key = self._renders.get(i), self._key(i)
+        if r is not None and r.image is not None:
+            self._store_dense(key, i, r)
+            return r.extras()
+        if key is not None and (d := render_cache.load_dense(key, self._shape)) is not None:
+            return {k: d[k] for k in ("depth", "wall_id", "instance_id", "faces")}
+        return self._full(i, key=key, dense=True).extras()
 
     def __getitem__(self, index):  # type: ignore[override]
         if isinstance(index, slice):
             return [self[i] for i in range(*index.indices(len(self)))]
         i = self._check(index)
-        r = self._full(i)
+        r, key = self._renders.get(i), self._key(i)
+        if r is not None and r.image is not None:
+            self._store_dense(key, i, r)
+        elif key is not None and (sample := self._cached_sample(key)) is not None:
+            return sample
+        r = self._full(i, key=key, dense=True)
         return Sample(r.image, self._annotation(i, r, dense=True), r.extras())
 
     @property
     def classes(self) -> list[str]:
         return list(CLASSES)
 
+    # ------------------------------------------------------------ render cache
+    def _key(self, i: int) -> str | None:
+        """The render-cache key of sample ``i``, or ``None`` when the cache is off."""
+        if render_cache.directory() is None:
+            return None
+        return render_cache.sample_key(self._identity, i)
+
+    def _cached_sample(self, key: str) -> Sample | None:
+        """``ds[i]`` from the render cache (all three entries), or ``None``."""
+        d = render_cache.load_dense(key, self._shape)
+        if d is None:
+            return None
+        image = render_cache.load_image(key, self._shape)
+        a = None if image is None else render_cache.load_annotation(key)
+        if a is None:
+            return None
+        if a.layout is not None:
+            a.layout.fields, a.layout.label_map = d["fields"], d["label_map"]
+        return Sample(image, a, {k: d[k] for k in ("depth", "wall_id", "instance_id",
+                                                   "faces")})
+
+    def _store_dense(self, key: str | None, i: int, r: Rendering) -> None:
+        """Write the dense maps of a shaded rendering held in memory, if not on disk yet."""
+        paths = None if key is None else render_cache.entry_paths(key)
+        if paths is not None and not paths["dense"].exists():
+            self._store(key, i, r, image=not paths["image"].exists(), dense=True)
+
+    def _store(self, key: str, i: int, r: Rendering, *, image: bool = True,
+               dense: bool = False) -> None:
+        """Write a shaded rendering's entries: the image, the annotation if absent, the
+        dense maps if asked for."""
+        paths = render_cache.entry_paths(key)
+        if paths is None:
+            return
+        if image:
+            render_cache.save_image(key, r.image)  # type: ignore[arg-type]
+        if not paths["annotation"].exists():
+            render_cache.save_annotation(key, self._annotation(i, r, dense=False))
+        if dense:
+            render_cache.save_dense(key, {"fields": r.layout.fields,
+                                          "label_map": r.layout.label_map, **r.extras()})
+
     # ------------------------------------------------------------ rendering
-    def _full(self, i: int) -> Rendering:
+    def _full(self, i: int, *, key: str | None = None, dense: bool = False) -> Rendering:
+        """The shaded rendering of sample ``i``; a new one is written to the render cache
+        under ``key`` (dense maps too when ``dense``)."""
         r = self._renders.get(i)
         if r is None or r.image is None:
             sc = self._scene(i)
@@ -221,6 +305,8 @@ class SynthDataset(Dataset):
             else:  # nothing cast yet, or by a renderer the 2-entry cache has since dropped
                 r = renderer.render(sc.camera, rng=sc.frame_seed, shade=True)
             self._keep(self._renders, i, r, 4)
+            if key is not None:
+                self._store(key, i, r, dense=dense)
         return r
 
     def _renderer(self, sc: _Scene) -> Renderer:
