@@ -30,7 +30,7 @@ from workbench.experiments.parallel import Task
 from workbench.experiments.propagation import DETECTORS, propagate_train_and_evaluate
 
 __all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_indices",
-           "layout_tasks", "needs_layouts"]
+           "estimated_cost", "layout_tasks", "needs_layouts", "share_training", "shared_result"]
 
 EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
 PRIORS = ("raw", "overlay", "prior")
@@ -209,3 +209,128 @@ def layout_tasks(tasks: list[Task], *, chunk: int = 50) -> list[Task]:
             out.append(Task("layouts", recover_layouts,
                             dict(spec=spec, indices=order[k:k + chunk])))
     return out
+
+
+#: Configuration keys of a detection task that do not change the trained detector.
+_TEST_KEYS = ("test", "test_indices", "also_test")
+
+
+def share_training(tasks: list[Task]) -> tuple[list[Task], list[tuple[int, str | None]]]:
+    """Merge detection tasks that train the same detector into one task.
+
+    Two rows of different experiments may train on the same data with the same
+    options and differ only in their test set: the training-size row of 900
+    images and the scene-analysis row of fully visible doors in ``raw`` mode are
+    one detector evaluated on 50 and on 300 test images. The merged task trains
+    once and evaluates on every test set (``also_test``); training does not see
+    the test data, so each row's figures are those of its own task.
+
+    Returns
+    -------
+    unique : list of Task
+        The tasks to run; merged ones carry ``also_test``.
+    refs : list of (int, str or None)
+        Per input task: the index of its task in ``unique`` and the test spec whose
+        evaluation is its result (None: the task's own ``test``); see
+        :func:`shared_result`.
+
+    Examples
+    --------
+    >>> from workbench.experiments.detection import train_and_evaluate
+    >>> a = Task("detect", train_and_evaluate, {"train": "A", "test": "T50", "seed": 0})
+    >>> b = Task("detect", train_and_evaluate, {"train": "A", "test": "T300", "seed": 0})
+    >>> unique, refs = share_training([a, b])
+    >>> len(unique), unique[0].config["also_test"], refs
+    (1, ['T300'], [(0, None), (0, 'T300')])
+    """
+    import json
+
+    unique: list[Task] = []
+    refs: list[tuple[int, str | None]] = []
+    first: dict[str, int] = {}
+    for task in tasks:
+        c = task.config
+        shareable = (task.function is train_and_evaluate and c.get("test_indices") is None
+                     and not c.get("also_test"))
+        key = json.dumps({k: v for k, v in c.items() if k not in _TEST_KEYS},
+                         sort_keys=True, default=str) if shareable else None
+        j = first.get(key) if key is not None else None
+        if j is None or c["test"] == unique[j].config["test"]:
+            if j is not None:  # the same task twice: run it once
+                refs.append((j, None))
+                continue
+            if key is not None:
+                first[key] = len(unique)
+            refs.append((len(unique), None))
+            unique.append(task)
+            continue
+        primary = unique[j]
+        also = list(primary.config.get("also_test", []))
+        if c["test"] not in also:
+            also.append(c["test"])
+        unique[j] = Task(primary.kind, primary.function, {**primary.config, "also_test": also},
+                         primary.context)
+        refs.append((j, c["test"]))
+    return unique, refs
+
+
+def shared_result(result: Any, test: str | None) -> Any:
+    """The result of one row of :func:`share_training` from its task's result.
+
+    ``test`` None: the task's own result (without the other rows' evaluations);
+    otherwise the evaluation on ``test`` with the task's training figures. Its
+    ``task_seconds`` is 0, so the experiment timings count the training once.
+    """
+    if not isinstance(result, dict):
+        return result
+    own = {k: v for k, v in result.items() if k != "also"}
+    if test is None:
+        return own
+    return {**own, **result["also"][test], "test": test, "task_seconds": 0.0,
+            "shared_training_with": result.get("test")}
+
+
+#: Rough seconds per image of each kind of task, from the fourth session's full-size
+#: run (training 900 doors ~0.6 s per image in ``raw`` mode, ~1.2x that in the layout
+#: modes; detection ~0.2 s; one layout recovery ~0.25 s; propagation + training ~0.65 s).
+_SECONDS_PER_IMAGE = {"train": 0.6, "layout_train": 0.75, "test": 0.2, "layouts": 0.25,
+                      "propagate": 0.65}
+
+
+def _spec_size(spec: str, indices: list[int] | None) -> int:
+    """Images of a data set spec: the subset's size, else its ``n=`` (real sets: 100)."""
+    import re
+
+    if indices is not None:
+        return len(indices)
+    m = re.search(r"[?&]n=(\d+)", spec)
+    return int(m.group(1)) if m else 100
+
+
+def estimated_cost(task: Task) -> float:
+    """A rough run time of ``task`` in seconds, to start the longest tasks first.
+
+    With a few long tasks among many short ones, running them in the order given
+    can leave one worker alone on a long task at the end of a stage; starting
+    in order of decreasing cost (the LPT rule) keeps both workers busy. Only the
+    order depends on this estimate, never a result.
+
+    Examples
+    --------
+    >>> from workbench.experiments.detection import train_and_evaluate
+    >>> small = Task("detect", train_and_evaluate, {"train": "synth:doors?n=130", "test": "x"})
+    >>> big = Task("detect", train_and_evaluate, {"train": "synth:doors?n=900", "test": "x"})
+    >>> estimated_cost(big) > estimated_cost(small)
+    True
+    """
+    c, w = task.config, _SECONDS_PER_IMAGE
+    if task.function is recover_layouts:
+        return w["layouts"] * len(c["indices"])
+    if task.function is propagate_train_and_evaluate:
+        return w["propagate"] * (_spec_size(c["sequences"], None) + _spec_size(c["test"], None))
+    if task.function is train_and_evaluate:
+        per = w["layout_train"] if c.get("prior") in LAYOUT_PRIORS else w["train"]
+        tests = _spec_size(c["test"], c.get("test_indices")) + sum(
+            _spec_size(t, None) for t in c.get("also_test") or [])
+        return per * _spec_size(c["train"], c.get("train_indices")) + w["test"] * tests
+    return 0.0

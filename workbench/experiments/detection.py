@@ -79,9 +79,9 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     gts: list[list[Box]] = []
     t0 = time.perf_counter()
     for i in range(len(dataset)):
-        sample = dataset[i]
-        preds.append([b for b in detector.detect(sample.image) if b.label in classes])
-        gts.append(evaluation_boxes(sample.annotation.boxes, classes))  # bbGt ignore rule
+        image = dataset.image(i)  # image first: a renderer then derives the annotation
+        preds.append([b for b in detector.detect(image) if b.label in classes])
+        gts.append(evaluation_boxes(dataset.annotation(i).boxes, classes))  # bbGt ignore rule
     seconds = time.perf_counter() - t0
     evals = evaluate_detections(preds, gts, iou=iou, classes=list(classes))
     samples = [
@@ -107,6 +107,7 @@ def train_and_evaluate(
     train_indices: list[int] | None = None,
     test_indices: list[int] | None = None,
     keep_samples: int = 4,
+    also_test: list[str] | None = None,
 ) -> dict[str, Any]:
     """Train on the data set ``train`` (a spec string), evaluate on ``test``.
 
@@ -121,6 +122,11 @@ def train_and_evaluate(
         Fields of :class:`workbench.acf.AcfOptions` to override.
     train_indices, test_indices : list of int, optional
         Subsets (cross-validation folds).
+    also_test : list of str, optional
+        Further test sets (whole data sets) for the same trained detector: two
+        experiments that train on the same data share one training
+        (:func:`workbench.experiments.chapter6.share_training`). Their evaluations
+        are under ``result["also"][spec]``, each with its ``n_test_images``.
     """
     from workbench.acf import train_detector
     from workbench.datasets import load
@@ -136,6 +142,13 @@ def train_and_evaluate(
                               progress=False, rng=seed)
     train_seconds = time.perf_counter() - t0
     result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples)
+    if also_test:
+        result["also"] = {}
+        for spec in also_test:
+            other = load(spec)
+            result["also"][spec] = {
+                **evaluate_detector_on(detector, other, classes, keep_samples=keep_samples),
+                "n_test_images": len(other)}
     result.update(
         train=train, test=test, prior=prior, classes=classes,
         n_train_images=len(train_ds),

@@ -26,7 +26,9 @@ class Task:
 
     ``context`` holds settings of the process that runs the task but not of its
     result, so they are not part of the cache key: ``layout_cache`` is the folder
-    of the shared layout-confidence cache (:mod:`workbench.acf.layout_cache`).
+    of the shared layout-confidence cache (:mod:`workbench.acf.layout_cache`),
+    ``render_cache`` the folder of the rendered synthetic samples
+    (:mod:`workbench.datasets.render_cache`).
     """
 
     kind: str
@@ -39,6 +41,10 @@ class Task:
             from workbench.acf import layout_cache
 
             layout_cache.set_directory(self.context["layout_cache"])
+        if "render_cache" in self.context:
+            from workbench.datasets import render_cache
+
+            render_cache.set_directory(self.context["render_cache"])
         t0 = time.perf_counter()
         result = self.function(**self.config)
         if isinstance(result, dict):

@@ -15,8 +15,11 @@ from workbench.experiments.chapter6 import (
     PRIORS,
     ReproduceOptions,
     build_tasks,
+    estimated_cost,
     layout_tasks,
     needs_layouts,
+    share_training,
+    shared_result,
 )
 from workbench.experiments.parallel import run_tasks
 from workbench.experiments.report import (
@@ -297,6 +300,15 @@ SECTIONS = {
 }
 
 
+def _longest_first(tasks: list[Any], **kwargs: Any) -> list[Any]:
+    """:func:`run_tasks` started in order of decreasing estimated cost; results in task order."""
+    order = sorted(range(len(tasks)), key=lambda k: -estimated_cost(tasks[k]))
+    out: list[Any] = [None] * len(tasks)
+    for k, v in zip(order, run_tasks([tasks[k] for k in order], **kwargs)):
+        out[k] = v
+    return out
+
+
 def reproduce(
     options: ReproduceOptions,
     out_dir: str | PathLike[str],
@@ -316,11 +328,16 @@ def reproduce(
     out = Path(out_dir)
     cache = ResultCache(out / "cache" if cache_dir is None else cache_dir)
     plan = build_tasks(options)
+    # shared disk caches of the worker processes: layouts, and renderings of the
+    # synthetic images (many tasks read the same generated data sets)
+    context = {} if cache.folder is None else {
+        "layout_cache": str(Path(cache.folder) / "layouts"),
+        "render_cache": str(Path(cache.folder) / "renders")}
     # one task list over all experiments, so the workers stay busy to the end
-    context = {} if cache.folder is None else {"layout_cache": str(Path(cache.folder) / "layouts")}
     flat = [(experiment, name, replace(task, context={**task.context, **context}))
             for experiment, rows in plan.items() for name, task in rows]
-    tasks = [task for _, _, task in flat]
+    # rows that train the same detector (training size 900 = doors-full raw) train once
+    tasks, refs = share_training([task for _, _, task in flat])
     # two stages: the layouts the overlay / prior tasks need are recovered first, in
     # chunks, beside the tasks that need none; then the layout-mode tasks read them
     # from the shared disk cache instead of each recovering the same images at once
@@ -328,19 +345,19 @@ def reproduce(
     early = [i for i, t in enumerate(tasks) if not (context and needs_layouts(t))]
     stage1 = [replace(t, context=context) for t in layout_tasks([tasks[i] for i in late])]
     values: list[Any] = [None] * len(tasks)
-    done = run_tasks(stage1 + [tasks[i] for i in early], cache=cache, n_jobs=n_jobs,
-                     dask_address=dask_address, progress=progress,
-                     description="layouts + layout-free tasks")
+    run = dict(cache=cache, n_jobs=n_jobs, dask_address=dask_address, progress=progress)
+    done = _longest_first(stage1 + [tasks[i] for i in early],
+                          description="layouts + layout-free tasks", **run)
     layout_seconds = sum(float(v.get("seconds", 0.0)) for v in done[:len(stage1)])
     for i, v in zip(early, done[len(stage1):]):
         values[i] = v
-    for i, v in zip(late, run_tasks([tasks[i] for i in late], cache=cache, n_jobs=n_jobs,
-                                    dask_address=dask_address, progress=progress,
-                                    description="layout-mode tasks")):
+    for i, v in zip(late, _longest_first([tasks[i] for i in late],
+                                         description="layout-mode tasks", **run)):
         values[i] = v
     results: dict[str, dict[str, Any]] = {experiment: {} for experiment in plan}
     timings: dict[str, float] = dict.fromkeys(plan, 0.0)
-    for (experiment, name, _), v in zip(flat, values):
+    for (experiment, name, _), (j, test) in zip(flat, refs):
+        v = shared_result(values[j], test)
         results[experiment][name] = v
         if isinstance(v, dict):
             timings[experiment] += float(v.get("task_seconds", 0.0))
