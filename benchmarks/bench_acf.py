@@ -139,10 +139,11 @@ def stage_profile(det, image: np.ndarray, repeats: int) -> dict[str, float]:
         = max(t_pyr - t_exact, 0.0)
     cache: dict = {}
     scans = scan_pyramid_models(pyr, det.models, stride=o.stride, casc_thr=o.casc_thr,
-                                cache=cache)
+                                cache=cache, casc_margin=o.casc_margin)
     cpu[f"window scan, {len(det.models)} aspect models ({sum(len(m.trees.hs) for m in det.models)}"
         " trees)"] = best_time(lambda: scan_pyramid_models(
-            pyr, det.models, stride=o.stride, casc_thr=o.casc_thr, cache=cache), repeats,
+            pyr, det.models, stride=o.stride, casc_thr=o.casc_thr, cache=cache,
+            casc_margin=o.casc_margin), repeats,
             cpu=True)
 
     def regress():

@@ -9,7 +9,10 @@ cascade. Detection time per row is in ``bench_acf.py --detect-only --model M``
 (``--save DIR`` writes each row's model there).
 
 Usage: ``python benchmarks/bench_acf_casc.py [--train 300] [--test 100] [--thr=-1,-2,-3,-5]
-[--recall 0.95,0.98,1] [--visibility full] [--save DIR]``
+[--recall 0.95,0.98,1] [--margin 0,4,8] [--visibility full] [--save DIR]``
+
+``--margin`` adds, for every ``casc_recall``, rows with the trace lowered by each
+margin at detection (``AcfOptions.casc_margin``; the rows without it use margin 0).
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ def main() -> None:
     ap.add_argument("--thr", default="-1,-2,-3,-5", help="comma-separated casc_thr values")
     ap.add_argument("--recall", default="0.95,0.98,1",
                     help="comma-separated casc_recall values (rejection traces at casc_thr -1)")
+    ap.add_argument("--margin", default="0,8",
+                    help="comma-separated casc_margin values for the trace rows")
     ap.add_argument("--visibility", default="full", choices=("full", "partial"))
     ap.add_argument("--save", default=None, metavar="DIR", help="write each row's model here")
     args = ap.parse_args()
@@ -40,7 +45,7 @@ def main() -> None:
     det = train_detector(train, classes=["door"], options=acf_options({"casc_recall": None}),
                          prior="raw", progress=False, rng=0)
     print(f"trained on {args.train} scenes in {time.process_time() - t0:.0f} s CPU")
-    rows = [(f"casc_thr {float(v):g}", det.with_options(casc_thr=float(v)))
+    rows = [(f"casc_thr {float(v):g}", det.with_options(casc_thr=float(v), casc_margin=0.0))
             for v in args.thr.split(",") if v]
     for v in (float(r) for r in args.recall.split(",") if r):
         t0 = time.process_time()
@@ -48,12 +53,13 @@ def main() -> None:
         lows = [round(float(m.rejection.min()), 1) for m in cal.models]
         print(f"casc_recall {v:g}: traces fitted in {time.process_time() - t0:.0f} s CPU, "
               f"lowest threshold per aspect model {lows}")
-        rows.append((f"casc_recall {v:g}", cal))
-    print("cascade            AP VOC   LAMR  max recall  detections  GT")
+        for mg in (float(m) for m in args.margin.split(",") if m):
+            rows.append((f"recall {v:g} margin {mg:g}", cal.with_options(casc_margin=mg)))
+    print("cascade                  AP VOC   LAMR  max recall  detections  GT")
     for name, d in rows:
         ev = evaluate_detector_on(d, test, ["door"])
         e = ev["per_class"]["door"]
-        print(f"{name:17s}  {e['ap_voc']:7.3f}  {e['lamr']:5.3f}  {max(e['recall']):10.3f}"
+        print(f"{name:23s}  {e['ap_voc']:7.3f}  {e['lamr']:5.3f}  {max(e['recall']):10.3f}"
               f"  {e['n_det']:10d}  {e['n_gt']:3d}")
         if args.save:
             d.save(f"{args.save}/{name.replace(' ', '_')}")

@@ -63,7 +63,8 @@ class ShapeModel:
     rejection: np.ndarray | None = None
 
 
-def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) -> np.ndarray:
+def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65,
+        max_keep: int | None = None) -> np.ndarray:
     """Greedy NMS with overlap = intersection over the smaller area.
 
     Parameters
@@ -71,6 +72,8 @@ def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) ->
     boxes_xywh : (n, 4) ndarray, (x, y, w, h) pixels
     scores : (n,) ndarray
     overlap : suppress a box whose overlap with a kept higher-scoring box exceeds this
+    max_keep : stop after this many boxes are kept (None = all); the boxes are kept
+        best first, so the result is the first ``max_keep`` of the full run
 
     Returns
     -------
@@ -93,6 +96,8 @@ def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65) ->
         if not alive[i]:
             continue
         keep.append(i)
+        if max_keep is not None and len(keep) >= max_keep:
+            break
         alive[i] = False
         rest = np.nonzero(alive)[0]
         if rest.size == 0:
@@ -120,11 +125,11 @@ def scan_pyramid(
 
 
 def _pack_models(models: list[ShapeModel], shrink: int,
-                 casc_thr: float = -1.0) -> tuple[np.ndarray, ...]:
+                 casc_thr: float = -1.0, casc_margin: float = 0.0) -> tuple[np.ndarray, ...]:
     """Concatenated trees of several models, node features as (channel, row, col).
 
     The per-tree rejection thresholds are ``casc_thr``, lowered to a model's
-    ``rejection`` trace where it has one.
+    ``rejection`` trace minus ``casc_margin`` where it has one.
     """
     fc, fr, fq, thrs, hs, rej = [], [], [], [], [], []
     mh = np.array([m.spec.model_ds_pad[0] // shrink for m in models], np.int64)
@@ -138,7 +143,10 @@ def _pack_models(models: list[ShapeModel], shrink: int,
         hs.append(np.asarray(m.trees.hs, np.float32).reshape(-1, 4))
         r = np.full(len(f), casc_thr, np.float32)
         if m.rejection is not None:
-            r = np.minimum(r, np.asarray(m.rejection, np.float32))
+            trace = np.asarray(m.rejection, np.float32)
+            if casc_margin:
+                trace = trace - np.float32(casc_margin)
+            r = np.minimum(r, trace)
         rej.append(r)
     t_start = np.r_[0, np.cumsum([len(f) for f in fc])].astype(np.int64)
     return (np.concatenate(fc), np.concatenate(fr), np.concatenate(fq),
@@ -147,27 +155,27 @@ def _pack_models(models: list[ShapeModel], shrink: int,
 
 
 def _packed_models(models: list[ShapeModel], shrink: int, casc_thr: float,
-                   cache: dict | None) -> tuple[np.ndarray, ...]:
+                   cache: dict | None, casc_margin: float = 0.0) -> tuple[np.ndarray, ...]:
     """:func:`_pack_models`, kept in ``cache`` (one entry) while the models are the same.
 
     The key is the identity of each model and of its trees; the entry holds
     references to them, so the identities cannot be reused while it is cached.
     """
     if cache is None:
-        return _pack_models(models, shrink, casc_thr)
-    key = (shrink, float(casc_thr), tuple(id(m) for m in models),
+        return _pack_models(models, shrink, casc_thr, casc_margin)
+    key = (shrink, float(casc_thr), float(casc_margin), tuple(id(m) for m in models),
            tuple(id(m.trees) for m in models))
     hit = cache.get("packed")
     if hit is not None and hit[0] == key:
         return hit[2]
-    packed = _pack_models(models, shrink, casc_thr)
+    packed = _pack_models(models, shrink, casc_thr, casc_margin)
     cache["packed"] = (key, [(m, m.trees) for m in models], packed)
     return packed
 
 
 def scan_pyramid_models(
     pyr: Pyramid, models: list[ShapeModel], *, stride: int, casc_thr: float,
-    cache: dict | None = None,
+    cache: dict | None = None, casc_margin: float = 0.0,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`scan_pyramid` of several models, all in one pass over each level.
 
@@ -179,6 +187,8 @@ def scan_pyramid_models(
     ----------
     cache : dict, optional
         Keeps the models' packed trees between calls (a detector passes its own).
+    casc_margin : float
+        Subtracted from every model's rejection trace (``AcfOptions.casc_margin``).
 
     Returns
     -------
@@ -188,7 +198,8 @@ def scan_pyramid_models(
     step = max(1, stride // sh)
     if not models:
         return []
-    fc, fr, fq, thrs, hs, rej, t_start, mh, mw = _packed_models(models, sh, casc_thr, cache)
+    fc, fr, fq, thrs, hs, rej, t_start, mh, mw = _packed_models(models, sh, casc_thr, cache,
+                                                                casc_margin)
     found: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in models]
     for lev, chns in enumerate(pyr.data):
         mods, rows, cols, sc = scan_level_models(np.ascontiguousarray(chns, np.float32), fc,
@@ -309,7 +320,7 @@ class Detector:
         o = self.options
         out: list[Box] = []
         scans = scan_pyramid_models(pyr, self.models, stride=o.stride, casc_thr=o.casc_thr,
-                                    cache=self._cache)
+                                    cache=self._cache, casc_margin=o.casc_margin)
         for label in self.classes:
             boxes, raw, conf_s, which = [], [], [], []
             for k, m in enumerate(self.models):
@@ -332,7 +343,7 @@ class Detector:
             if self.prior == "prior" and conf is not None and o.gate:
                 g = gate_mask(b, conf, label)
                 b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
-            keep = nms(b, p, overlap=o.nms_overlap)[: o.max_detections]
+            keep = nms(b, p, overlap=o.nms_overlap, max_keep=o.max_detections)
             for i in keep:
                 if min_score is not None and p[i] < min_score:
                     continue

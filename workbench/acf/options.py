@@ -110,8 +110,18 @@ class AcfOptions:
     pyramid : PyramidOptions
     object_training_size : int or None
         Side of a square of the model's area in pixels (the ``model_ds`` of each
-        aspect model has this area); None = from the training boxes (the 20th
-        percentile of ``sqrt(w h)`` clipped to [24, 64]).
+        aspect model has this area); None = from the training boxes of each class
+        (the 10th percentile of ``sqrt(w h)``, lowered by ``window_cover``, clipped
+        to [20, 48]).
+    window_cover : float or None
+        With ``object_training_size`` None, shrink a class's windows until this
+        fraction of its training boxes can be matched at IoU 0.5 on the unscaled
+        image: the side is at most the ``1 - window_cover`` quantile of the boxes'
+        ``sqrt(w h)`` / 0.8 (:func:`~workbench.acf.shapes.shape_specs`); e.g. 0.98.
+        None (default) = the 10th percentile only. Rendered signs, whose windows
+        (36 px) are larger than 4 of 45 missed test signs: sign AP 0.788 -> 0.721
+        with 0.98 at 250 training scenes, within the seed spread (docs/acf.md,
+        "Recall of signs and text plates"), so off.
     model_ds : tuple (h, w) or None
         Fix one model size in pixels for every class (then ``n_shapes`` = 1).
     model_ds_pad_frac : float
@@ -122,6 +132,10 @@ class AcfOptions:
         Aspect-ratio models per class, clustered (k-means on log w/h) from the
         training boxes; None = 1 to 6 from the spread of the aspects (neighbouring
         models at most 1.5x apart, :func:`~workbench.acf.shapes.cluster_aspects`).
+    min_shape_boxes : int
+        At most one aspect model per this many training boxes of a class (8), so
+        that a class with few boxes can get fewer models with more positives each
+        (20 gives rendered signs 3 models instead of 5: not measurably better).
     shape_share : float
         A training box is a positive of every aspect model of its class whose
         aspect is within this factor of the box's (1.5; the box is reshaped to the
@@ -139,6 +153,18 @@ class AcfOptions:
         lowered below ``casc_thr`` just enough that this fraction of the training
         boxes keeps a window of the pyramid alive (0.98: rendered doors AP 0.874 ->
         0.909, docs/acf.md); None = the toolbox's constant ``casc_thr`` only.
+    casc_margin : float
+        Subtracted from the fitted rejection traces at detection (0 = the trace as
+        fitted; models without a trace are unaffected): the trace is fitted on the
+        training boxes, which are positives of the trees, and test objects dip
+        lower. Rendered signs at 500 training scenes: 4 of 10 missed test signs had
+        a final score 2-8 but fell under the trace by 3.7-7.8; margin 8 gives sign
+        AP 0.774 -> 0.867 (max recall 0.778 -> 0.889), doors 0.910 -> 0.920, but
+        background windows live longer: 0.19x -> 0.44x HOG (text + sign), 0.18x ->
+        0.51x (doors); margin 4: sign 0.814 at 0.24x, doors 0.909 at 0.35x. So 0 by
+        default (the speed target); choose it per use with
+        ``detector.with_options(casc_margin=M)`` (docs/acf.md, "Recall of signs and
+        text plates").
     n_weak : tuple of int
         Weak learners per training stage (32, 128, 512, 2048); one stage each,
         with hard-negative mining between stages.
@@ -172,6 +198,13 @@ class AcfOptions:
         gains ``exp(U(-a/2, a/2))`` with ``a = photometric``, the usual augmentation of
         CNN detectors (Krizhevsky et al. 2012; Redmon et al. 2016) applied to ACF's
         positives, for real photos whose exposure and white balance vary.
+    jitter_shear : float
+        Slant augmentation of the jittered positives (0 = off, the default): each
+        of the ``n_jitter`` crops gets its object mapped onto a parallelogram whose
+        top edge falls by ``U(-a, a)`` of the window height from one side to the
+        other (``a = jitter_shear``), as a plate or sign on a wall seen at an angle
+        fills its box; e.g. 0.3. Not measurably better on rendered signs
+        (docs/acf.md, "Recall of signs and text plates").
     min_box_px : float
         Boxes with width or height under this are skipped (8), with a warning.
     nms_overlap : float
@@ -192,14 +225,17 @@ class AcfOptions:
     channels: ChannelOptions = field(default_factory=ChannelOptions)
     pyramid: PyramidOptions = field(default_factory=PyramidOptions)
     object_training_size: int | None = None
+    window_cover: float | None = None
     model_ds: tuple[int, int] | None = None
     model_ds_pad_frac: float = 0.15
     n_shapes: int | None = None
     shape_share: float = 1.5
+    min_shape_boxes: int = 8
     stride: int = 4
     casc_thr: float = -1.0
     casc_cal: float = 0.005
     casc_recall: float | None = 0.98
+    casc_margin: float = 0.0
     n_weak: tuple[int, ...] = (32, 128, 512, 2048)
     n_pos: int | None = None
     n_neg: int = 5000
@@ -212,6 +248,7 @@ class AcfOptions:
     n_jitter: int = 4
     jitter: float = 0.05
     photometric: float = 0.0
+    jitter_shear: float = 0.0
     min_box_px: float = 8.0
     nms_overlap: float = 0.65
     max_detections: int = 100
@@ -230,19 +267,26 @@ class AcfOptions:
                "stride must be a positive multiple of shrink", self.stride)
         _check(self.object_training_size is None or self.object_training_size >= 8,
                "object_training_size must be >= 8 pixels", self.object_training_size)
+        _check(self.window_cover is None or 0 < self.window_cover < 1,
+               "window_cover must be None or in (0, 1)", self.window_cover)
         _check(self.n_shapes is None or 1 <= self.n_shapes <= 8, "n_shapes must be in 1..8",
                self.n_shapes)
+        _check(self.min_shape_boxes >= 1, "min_shape_boxes must be >= 1",
+               self.min_shape_boxes)
         _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
         _check(self.tree_depth == 2, "tree_depth must be 2 (depth-2 trees)", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,
                "n_jitter must be >= 0 and jitter in [0, 0.5)", (self.n_jitter, self.jitter))
+        _check(0 <= self.jitter_shear < 0.9, "jitter_shear must be in [0, 0.9)",
+               self.jitter_shear)
         _check(0 <= self.photometric <= 1, "photometric must be in [0, 1]", self.photometric)
         _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
         _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,
                "n_neg must be >= 1 and n_acc_neg >= n_neg", (self.n_neg, self.n_acc_neg))
         _check(self.casc_recall is None or 0 < self.casc_recall <= 1,
                "casc_recall must be None or in (0, 1]", self.casc_recall)
+        _check(self.casc_margin >= 0, "casc_margin must be >= 0", self.casc_margin)
         _check(0 < self.nms_overlap <= 1, "nms_overlap must be in (0, 1]", self.nms_overlap)
         _check(self.model_ds_pad_frac >= 0, "model_ds_pad_frac must be >= 0",
                self.model_ds_pad_frac)
@@ -292,6 +336,8 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     """Rebuild :class:`AcfOptions` from :meth:`AcfOptions.to_dict`; unknown keys are errors."""
     data = dict(data)
     data.setdefault("casc_recall", None)  # files from before the option have no traces
+    data.setdefault("casc_margin", 0.0)  # files from before the option: the trace as fitted
+    data.setdefault("window_cover", None)  # files from before the option: 10th percentile
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

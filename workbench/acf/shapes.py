@@ -15,7 +15,11 @@ import numpy as np
 
 from workbench.errors import WorkbenchError
 
-__all__ = ["ShapeSpec", "cluster_aspects", "shape_specs", "assign_shapes"]
+__all__ = ["ShapeSpec", "cluster_aspects", "shape_specs", "assign_shapes", "COVER_RATIO"]
+
+#: Smallest box side, as a fraction of the window side, that ``cover`` lets a
+#: window reach at scale 1 (IoU 0.64 on a centred box of the window's aspect).
+COVER_RATIO: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -122,12 +126,32 @@ def shape_specs(
     model_ds: tuple[int, int] | None = None,
     pad_frac: float = 0.15,
     n_shapes: int | None = None,
+    cover: float | None = None,
+    min_per_shape: int = 8,
 ) -> tuple[list[ShapeSpec], np.ndarray]:
     """The aspect models of one class from its training box sizes.
 
     Parameters
     ----------
     wh : (n, 2) ndarray, box widths and heights in pixels
+    object_training_size : side of a square of the models' area, pixels; None = the
+        10th percentile of the boxes' ``sqrt(w h)``, lowered to the cover rule below,
+        clipped to [20, 48]
+    cover : fraction of the boxes a window must reach at scale 1, or None
+        (``AcfOptions.window_cover``). A window of side ``s`` overlaps a centred
+        box of side ``b < s`` by IoU ``(b / s)^2``, under 0.5 for ``b < 0.71 s``, and
+        no pyramid level is larger than the image: with ``cover`` the side is at most
+        the ``1 - cover`` quantile of ``sqrt(w h)`` divided by :data:`COVER_RATIO`
+        (0.8, IoU 0.64 on a centred box of the model's aspect). Only used when
+        ``object_training_size`` is None.
+    min_per_shape : never more aspect models than boxes / this
+        (``AcfOptions.min_shape_boxes``, 8)
+
+    Two aspects may round to the same ``model_ds`` (aspects closer than the
+    ``shrink`` grid resolves); both models are kept, as before: trained on
+    different random feature subsets they are two chances to find an object, and
+    merging them was not measurably better or worse (docs/acf.md, "Recall of signs
+    and text plates").
 
     Returns
     -------
@@ -146,9 +170,15 @@ def shape_specs(
         assign = np.zeros(len(wh), np.int64)
         sizes = [tuple(int(v) for v in model_ds)]
     else:
-        centres, assign = cluster_aspects(wh[:, 0] / wh[:, 1], n_shapes=n_shapes)
+        centres, assign = cluster_aspects(wh[:, 0] / wh[:, 1], n_shapes=n_shapes,
+                                          min_per_shape=min_per_shape)
         if object_training_size is None:
-            side = float(np.clip(np.percentile(np.sqrt(wh[:, 0] * wh[:, 1]), 10), 20, 48))
+            sides = np.sqrt(wh[:, 0] * wh[:, 1])
+            side = float(np.percentile(sides, 10))
+            if cover is not None:
+                side = min(side, float(np.quantile(sides, 1 - cover, method="lower"))
+                           / COVER_RATIO)
+            side = float(np.clip(side, 20, 48))
         else:
             side = float(object_training_size)
         sizes = []

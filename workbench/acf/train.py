@@ -88,6 +88,7 @@ def crop_window(
     options: AcfOptions | None = None,
     flip: bool = False,
     photometric: tuple[float, float, np.ndarray] | None = None,
+    shear: float = 0.0,
 ) -> np.ndarray:
     """Channels of a box cropped with context to the model window (a positive).
 
@@ -95,6 +96,12 @@ def crop_window(
     ``model_ds_pad / model_ds``, cut from the image (replicated border), resized
     to ``model_ds_pad`` and turned into smoothed channels, exactly as level 0 of a
     pyramid without padding.
+
+    ``shear`` (a fraction of the object window's height, sign = direction) then
+    maps the object's rectangle onto a parallelogram with vertical sides inscribed
+    in the object window, its top edge falling by ``|shear|`` of the height from
+    one side to the other: how a plate or sign on a wall seen at an angle fills its
+    bounding box (``AcfOptions.jitter_shear``).
 
     Returns
     -------
@@ -129,6 +136,8 @@ def crop_window(
             extra, m, (out_w, out_h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if ex is not None and ex.ndim == 2:
         ex = ex[..., None]
+    if shear:
+        img, ex = _shear_window(img, ex, spec, shear)
     if flip:
         img = np.ascontiguousarray(img[:, ::-1])
         ex = None if ex is None else np.ascontiguousarray(ex[:, ::-1])
@@ -139,6 +148,30 @@ def crop_window(
         c = conv_tri(np.ascontiguousarray(chns.transpose(1, 2, 0)), o.pyramid.smooth)
         chns = c.reshape(c.shape[0], c.shape[1], -1).transpose(2, 0, 1)
     return np.ascontiguousarray(chns, np.float32).ravel()
+
+
+def _shear_window(img: np.ndarray, ex: np.ndarray | None, spec: ShapeSpec, shear: float
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The object rectangle of a ``model_ds_pad`` crop mapped onto a slanted parallelogram."""
+    out_h, out_w = spec.model_ds_pad
+    oh, ow = spec.model_ds
+    px, py = (out_w - ow) / 2, (out_h - oh) / 2
+    f = abs(float(shear)) * oh
+    # corners top-left, top-right, bottom-left of the object; the falling side is
+    # the left one for shear > 0, the right one for shear < 0
+    src = np.array([[px, py], [px + ow, py], [px, py + oh]], np.float32)
+    if shear > 0:
+        dst = np.array([[px, py + f], [px + ow, py], [px, py + oh]], np.float32)
+    else:
+        dst = np.array([[px, py], [px + ow, py + f], [px, py + oh - f]], np.float32)
+    m = cv2.getAffineTransform(src, dst)
+
+    def warp(a: np.ndarray) -> np.ndarray:
+        w = cv2.warpAffine(a, m, (out_w, out_h), flags=cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_REPLICATE)
+        return w[..., None] if w.ndim == 2 else w
+
+    return warp(img), None if ex is None else warp(ex)
 
 
 def _share_shapes(specs: list[ShapeSpec], wh: np.ndarray, share: float) -> list[np.ndarray]:
@@ -422,7 +455,8 @@ def train_detector(
         s, _ = shape_specs(c, wh, shrink=opts.channels.shrink,
                            object_training_size=opts.object_training_size,
                            model_ds=opts.model_ds, pad_frac=opts.model_ds_pad_frac,
-                           n_shapes=1 if opts.model_ds is not None else opts.n_shapes)
+                           n_shapes=1 if opts.model_ds is not None else opts.n_shapes,
+                           cover=opts.window_cover, min_per_shape=opts.min_shape_boxes)
         specs.extend(s)
     small = _small_fraction(specs, gts, classes)
     if opts.auto_upsample and opts.pyramid.n_oct_up == 0 and small > 0.1:
@@ -465,8 +499,10 @@ def train_detector(
                         fl = bool(opts.flip and r.random() < 0.5)
                         pm = (photometric_jitter(opts.photometric, r) if opts.photometric > 0
                               else None)
+                        sh = (float(r.uniform(-opts.jitter_shear, opts.jitter_shear))
+                              if opts.jitter_shear > 0 else 0.0)
                         out.append((k, crop_window(img, jb, specs[k], extra=ex, options=opts,
-                                                   flip=fl, photometric=pm)))
+                                                   flip=fl, photometric=pm, shear=sh)))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):
