@@ -16,7 +16,8 @@ from typing import Any
 
 from workbench.errors import WorkbenchError
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "read_json"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "read_json",
+           "CacheFolder"]
 
 
 def atomic_write_bytes(
@@ -99,3 +100,43 @@ def read_json(path: str | PathLike[str]) -> Any:
     except json.JSONDecodeError as e:
         raise WorkbenchError(f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}",
                              path=p) from e
+
+
+class CacheFolder:
+    """The folder of a process-wide disk cache: set in code, else an environment variable.
+
+    The disk caches (:mod:`workbench.acf.layout_cache`,
+    :mod:`workbench.datasets.render_cache`) are off until a folder is set, either by
+    :meth:`set` (the experiment runner does so in its worker processes) or by the
+    environment variable ``env``; :meth:`set` wins.
+
+    Examples
+    --------
+    >>> folder = CacheFolder("WORKBENCH_EXAMPLE_CACHE", what="example cache")
+    >>> folder.get() is None
+    True
+    >>> folder.set("/tmp/example-cache"); folder.get().as_posix()
+    '/tmp/example-cache'
+    """
+
+    def __init__(self, env: str, *, what: str = "cache") -> None:
+        self.env, self.what = env, what
+        self._path: Path | None = None
+
+    def set(self, path: str | PathLike[str] | None) -> None:
+        """Use ``path`` in this process (None: fall back to the environment variable).
+
+        The folder is created when the first entry is written; an existing file is
+        refused with a WorkbenchError.
+        """
+        if path is not None and Path(path).exists() and not Path(path).is_dir():
+            raise WorkbenchError(f"the {self.what} folder is a file; give a folder (it is "
+                                 "created if missing)", path=path)
+        self._path = None if path is None else Path(path)
+
+    def get(self) -> Path | None:
+        """The folder in use, or None when the cache is off."""
+        if self._path is not None:
+            return self._path
+        env = os.environ.get(self.env)
+        return Path(env) if env else None

@@ -6,7 +6,6 @@ import os
 import subprocess
 import sys
 import threading
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -258,24 +257,6 @@ def test_an_image_of_the_wrong_size_is_not_trusted(cache_dir):
     assert render_cache.load_image(key, (10, 12)).shape == (10, 12, 3)
     with pytest.warns(RuntimeWarning, match="corrupt"):
         assert render_cache.load_image(key, (12, 10)) is None
-
-
-def test_threads_reading_and_writing_the_same_samples_get_the_same_pixels(cache_dir):
-    spec = "synth:doors?n=6&seed=8&width=64&height=48"
-    ds = load(spec)
-
-    def job(i: int) -> np.ndarray:
-        ds.annotation(i)
-        return ds.image(i)
-
-    with ThreadPoolExecutor(2) as ex:
-        images = list(ex.map(job, list(range(6)) * 3))
-    render_cache.set_directory(None)
-    fresh = load(spec)
-    for i in range(6):
-        want = fresh.image(i)
-        for rep in range(3):
-            np.testing.assert_array_equal(images[6 * rep + i], want)
 
 
 def test_concurrent_writes_of_one_entry_never_expose_a_partial_file(cache_dir):

@@ -17,33 +17,28 @@ recomputed and overwritten, never trusted.
 from __future__ import annotations
 
 import hashlib
-import os
 import zipfile
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from workbench.fileio import atomic_write_bytes
+from workbench.fileio import CacheFolder, atomic_write_bytes
 
 __all__ = ["directory", "set_directory", "load", "save", "model_fingerprint"]
 
 ENV = "WORKBENCH_LAYOUT_CACHE"
-_DIRECTORY: Path | None = None
+_FOLDER = CacheFolder(ENV, what="layout cache")
 
 
 def set_directory(path: str | Path | None) -> None:
     """Use ``path`` as the cache folder in this process (``None``: fall back to the env var)."""
-    global _DIRECTORY
-    _DIRECTORY = None if path is None else Path(path)
+    _FOLDER.set(path)
 
 
 def directory() -> Path | None:
     """The cache folder in use, or ``None`` when caching is off."""
-    if _DIRECTORY is not None:
-        return _DIRECTORY
-    env = os.environ.get(ENV)
-    return Path(env) if env else None
+    return _FOLDER.get()
 
 
 @cache

@@ -63,7 +63,7 @@ import numpy as np
 
 from workbench.annotation import Annotation, Box, LayoutAnnotation
 from workbench.errors import WorkbenchError
-from workbench.fileio import atomic_write_bytes
+from workbench.fileio import CacheFolder, atomic_write_bytes
 
 __all__ = ["ENV", "FORMAT", "set_directory", "directory", "source_fingerprint", "sample_key",
            "load_image", "save_image", "load_annotation", "save_annotation", "load_dense",
@@ -72,7 +72,7 @@ __all__ = ["ENV", "FORMAT", "set_directory", "directory", "source_fingerprint", 
 ENV = "WORKBENCH_RENDER_CACHE"
 #: Version of the entry format; part of every key.
 FORMAT = 1
-_DIRECTORY: Path | None = None
+_FOLDER = CacheFolder(ENV, what="render cache")
 _COUNTS: Counter[str] = Counter()
 _COUNT_LOCK = threading.Lock()
 _DENSE = ("fields", "label_map", "depth", "wall_id", "instance_id", "faces")
@@ -89,19 +89,12 @@ def set_directory(path: str | os.PathLike[str] | None) -> None:
     WorkbenchError
         If ``path`` is an existing file.
     """
-    global _DIRECTORY
-    if path is not None and Path(path).exists() and not Path(path).is_dir():
-        raise WorkbenchError("the render cache folder is a file; give a folder (it is "
-                             "created if missing)", path=path)
-    _DIRECTORY = None if path is None else Path(path)
+    _FOLDER.set(path)
 
 
 def directory() -> Path | None:
     """The cache folder in use, or ``None`` when caching is off."""
-    if _DIRECTORY is not None:
-        return _DIRECTORY
-    env = os.environ.get(ENV)
-    return Path(env) if env else None
+    return _FOLDER.get()
 
 
 def counters() -> dict[str, int]:
