@@ -142,3 +142,40 @@ def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys
     assert main(["calibrate-cascade", "--model", str(model) + ".npz", "--data", data,
                  "--recall", "2", "--out", str(tmp_path / "bad")]) == 2
     assert "--recall must be in (0, 1]" in capsys.readouterr().err
+
+
+def test_casc_margin_flag_lowers_the_trace_of_detect_and_evaluate(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+
+    model = tmp_path / "door"
+    assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
+                 "--out", str(model)]) == 0  # the default casc_recall fits a trace
+    det = load_detector(str(model) + ".npz")
+    assert all(m.rejection is not None for m in det.models)
+    img = toy_dataset(1, classes=("door",), rng=5)[0].image
+    write_image(tmp_path / "a.png", img)
+    counts = {}
+    for margin in ("0", "8"):
+        out = tmp_path / f"det{margin}"
+        assert main(["detect", str(tmp_path / "a.png"), "--model", str(model) + ".npz",
+                     "--out", str(out), "--min-confidence", "0", "--casc-margin", margin]) == 0
+        got = json.loads((out / "a.json").read_text())["detections"]
+        want = det.with_options(casc_margin=float(margin)).detect(img)
+        assert [d["bbox"] for d in got] == [[round(v, 2) for v in b.xywh] for b in want]
+        counts[margin] = len(got)
+    assert counts["8"] >= counts["0"]  # a lower trace lets at least as many windows through
+    from workbench.acf.evaluate import evaluate_detector
+    from workbench.datasets import load
+
+    test = f"coco:{coco_dir / 'test' / 'annotations.json'}"
+    capsys.readouterr()
+    assert main(["evaluate-detector", "--model", str(model) + ".npz", "--data", test,
+                 "--casc-margin", "8", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["classes"]["door"]
+    want = evaluate_detector(det.with_options(casc_margin=8.0), load(test))["door"].summary()
+    assert got["ap_voc"] == pytest.approx(want["ap_voc"])
+    assert got["n_det"] == want["n_det"]
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
+                 "--casc-margin", "-1"]) == 2
+    assert "--casc-margin must be a finite number >= 0" in capsys.readouterr().err

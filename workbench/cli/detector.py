@@ -70,6 +70,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--casc-thr", type=float, default=None, metavar="T",
                    help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
                         "more windows: higher recall, slower detection (docs/acf.md)")
+    d.add_argument("--casc-margin", type=float, default=None, metavar="M",
+                   help="lower the model's fitted rejection trace by M at detection (default: "
+                        "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
+                        "(docs/acf.md, 'Recall of signs and text plates')")
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -81,6 +85,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--casc-thr", type=float, default=None, metavar="T",
                    help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
                         "more windows: higher recall, slower detection (docs/acf.md)")
+    e.add_argument("--casc-margin", type=float, default=None, metavar="M",
+                   help="lower the model's fitted rejection trace by M at detection (default: "
+                        "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
+                        "(docs/acf.md, 'Recall of signs and text plates')")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--json", action="store_true", help="print JSON")
@@ -180,13 +188,18 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _with_casc_thr(detector, casc_thr: float | None):
-    """The detector with another soft-cascade threshold (``None``: as trained)."""
-    if casc_thr is None:
-        return detector
-    if not np.isfinite(casc_thr):
-        raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
-    return detector.with_options(casc_thr=float(casc_thr))
+def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None):
+    """The detector at another soft-cascade operating point (``None``: as trained)."""
+    change = {}
+    if casc_thr is not None:
+        if not np.isfinite(casc_thr):
+            raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
+        change["casc_thr"] = float(casc_thr)
+    if casc_margin is not None:
+        if not np.isfinite(casc_margin) or casc_margin < 0:
+            raise WorkbenchError(f"--casc-margin must be a finite number >= 0, got {casc_margin}")
+        change["casc_margin"] = float(casc_margin)
+    return detector.with_options(**change) if change else detector
 
 
 def run_detect(args: argparse.Namespace) -> int:
@@ -195,7 +208,7 @@ def run_detect(args: argparse.Namespace) -> int:
     from workbench.fileio import atomic_write_json
     from workbench.imageio import read_image, write_image
 
-    det = _with_casc_thr(load_detector(args.model), args.casc_thr)
+    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.images:
@@ -215,7 +228,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf import load_detector
     from workbench.acf.evaluate import evaluate_detector
 
-    det = _with_casc_thr(load_detector(args.model), args.casc_thr)
+    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin)
     data = _load_data(args.data)
     res = evaluate_detector(det, data, iou=args.iou)
     n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
