@@ -55,6 +55,7 @@ import threading
 import warnings
 import zipfile
 from collections import Counter
+from dataclasses import fields
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -276,9 +277,8 @@ def _decode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
 
 
 def _box_doc(b: Box) -> dict[str, Any]:
-    return {"x": b.x, "y": b.y, "w": b.w, "h": b.h, "label": b.label, "score": b.score,
-            "partial": b.partial, "visible_fraction": b.visible_fraction, "ignore": b.ignore,
-            "extra": b.extra}
+    """Every field of a box by name (``Box(**doc)`` rebuilds it; new fields follow)."""
+    return {f.name: getattr(b, f.name) for f in fields(Box)}
 
 
 def _npz(arrays: dict[str, np.ndarray], *, compress: bool) -> bytes:

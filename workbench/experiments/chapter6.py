@@ -298,13 +298,20 @@ _SECONDS_PER_IMAGE = {"train": 0.6, "layout_train": 0.75, "test": 0.2, "layouts"
 
 
 def _spec_size(spec: str, indices: list[int] | None) -> int:
-    """Images of a data set spec: the subset's size, else its ``n=`` (real sets: 100)."""
-    import re
+    """Images of a data set spec: the subset's size, else its ``n=`` (otherwise 100).
+
+    Only an estimate for ordering tasks, so a spec that does not parse counts 100
+    rather than failing here (it fails, with its message, when the task loads it).
+    """
+    from workbench.datasets.spec import parse_spec
 
     if indices is not None:
         return len(indices)
-    m = re.search(r"[?&]n=(\d+)", spec)
-    return int(m.group(1)) if m else 100
+    try:
+        n = parse_spec(spec).options.get("n", "")
+    except WorkbenchError:
+        return 100
+    return int(n) if n.isdigit() else 100
 
 
 def estimated_cost(task: Task) -> float:
