@@ -12,7 +12,7 @@ windows that survived the cascade, after box regression, and of the final detect
 
 Usage: ``python benchmarks/bench_acf_misses.py --model M.npz
 [--spec "synth:plates-signs?n=150&seed=1000&width=640&height=480"] [--classes text,sign]
-[--casc-margin M] [--crops DIR]``
+[--casc-margin M] [--crops DIR] [--fold K/N]``
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from workbench.acf.evaluate import evaluation_boxes
 from workbench.acf.regression import clip_boxes
 from workbench.acf.train import box_iou
 from workbench.datasets import load
+from workbench.experiments.chapter6 import kfold_indices
 from workbench.imageio import write_image
 
 
@@ -74,6 +75,8 @@ def main() -> None:
     ap.add_argument("--casc-margin", type=float, default=None,
                     help="override the model's casc_margin")
     ap.add_argument("--crops", default=None, metavar="DIR")
+    ap.add_argument("--fold", default=None, metavar="K/N",
+                    help="only the test part of fold K of N (the reproduction's split, seed 0)")
     args = ap.parse_args()
     det = load_detector(args.model)
     if args.casc_margin is not None:
@@ -81,6 +84,9 @@ def main() -> None:
     o = det.options
     classes = args.classes.split(",")
     ds = load(args.spec)
+    if args.fold:
+        k, n = (int(v) for v in args.fold.split("/"))
+        ds = ds.subset(kfold_indices(len(ds), n, 0)[k][1])
 
     def thr_of(m):
         t = np.full(m.trees.n_weak, o.casc_thr, np.float32)

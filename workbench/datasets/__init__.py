@@ -6,7 +6,7 @@ Every loader returns a :class:`Dataset`; :func:`load` takes a spec string such a
 """
 
 from workbench.datasets._common import BoxCheck, FileDataset
-from workbench.datasets.base import Dataset, ListDataset
+from workbench.datasets.base import Dataset, ListDataset, concat
 from workbench.datasets.coco import (
     CocoDataset,
     load_coco,
@@ -31,6 +31,7 @@ from workbench.datasets.yorkurban import load_yorkurban
 __all__ = [
     "Dataset",
     "ListDataset",
+    "concat",
     "FileDataset",
     "BoxCheck",
     "CocoDataset",

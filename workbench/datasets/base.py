@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from workbench.annotation import Annotation, Sample
+from workbench.errors import WorkbenchError
 
-__all__ = ["Dataset", "ListDataset"]
+__all__ = ["Dataset", "ListDataset", "concat"]
 
 
 class Dataset(Sequence[Sample]):
@@ -132,3 +133,27 @@ class ListDataset(Dataset):
 
     def extras(self, index: int) -> dict[str, np.ndarray]:
         return {} if self.extras_ is None else self.extras_[index]
+
+
+def concat(datasets: Sequence[Dataset]) -> Dataset:
+    """One data set of the images of ``datasets`` in order (one is returned as is).
+
+    Annotations are read once (cheap, no image decoding); images are read from the
+    part they belong to when asked, so nothing is copied into memory.
+
+    Examples
+    --------
+    >>> a = ListDataset([Annotation("a.png", 4, 3)], [np.zeros((3, 4, 3), np.uint8)], name="a")
+    >>> b = ListDataset([Annotation("b.png", 2, 2)], [np.ones((2, 2, 3), np.uint8)], name="b")
+    >>> ab = concat([a, b])
+    >>> len(ab), ab.name, ab.image(1).shape
+    (2, 'a+b', (2, 2, 3))
+    """
+    if not datasets:
+        raise WorkbenchError("concat needs at least one data set")
+    if len(datasets) == 1:
+        return datasets[0]
+    index = [(k, i) for k, ds in enumerate(datasets) for i in range(len(ds))]
+    anns = [datasets[k].annotation(i) for k, i in index]
+    return ListDataset(anns, lambda j: datasets[index[j][0]].image(index[j][1]),
+                       name="+".join(ds.name for ds in datasets))

@@ -1,0 +1,77 @@
+"""Cross-validated AP of an ACF detector on a real data set, with option overrides.
+
+Trains one detector per fold (the reproduction's shuffled k-fold split,
+:func:`workbench.experiments.chapter6.kfold_indices`) and prints per fold and on
+average: VOC AP, LAMR, maximum recall at IoU 0.5 and the training time. Options
+are :class:`workbench.acf.AcfOptions` fields as JSON, so a change can be measured
+against the defaults on the same folds, in the same run. ``--extra SPEC`` adds a
+data set (e.g. rendered doors) to every training fold.
+
+Usage: ``python benchmarks/bench_acf_real.py
+[--spec "yolo:../shared/data/doordetect?classes=door&strict=0"] [--classes door]
+[--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC] [--save-models DIR]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from workbench.acf import train_detector
+from workbench.datasets import concat, load
+from workbench.experiments.chapter6 import kfold_indices
+from workbench.experiments.detection import acf_options, evaluate_detector_on
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spec", default=f"yolo:{DATA}/doordetect?classes=door&strict=0")
+    ap.add_argument("--classes", default="door")
+    ap.add_argument("--folds", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--prior", default="raw", choices=("raw", "overlay", "prior"))
+    ap.add_argument("--acf", default="{}", help="AcfOptions overrides as JSON")
+    ap.add_argument("--extra", default=None, help="data set added to every training fold")
+    ap.add_argument("--save-models", default=None, metavar="DIR",
+                    help="write each fold's detector as DIR/foldK.npz")
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    classes = args.classes.split(",")
+    ds = load(args.spec)
+    extra = load(args.extra) if args.extra else None
+    options = acf_options(json.loads(args.acf))
+    print(f"{args.spec}  prior={args.prior}  acf={args.acf}  extra={args.extra}", flush=True)
+    aps = {c: [] for c in classes}
+    for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
+        train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
+        t0 = time.perf_counter()
+        det = train_detector(train, classes=classes, options=options, prior=args.prior,
+                             progress=False, rng=args.seed)
+        secs = time.perf_counter() - t0
+        if args.save_models:
+            Path(args.save_models).mkdir(parents=True, exist_ok=True)
+            det.save(Path(args.save_models) / f"fold{k}.npz")
+        res = evaluate_detector_on(det, ds.subset(te), classes)["per_class"]
+        for c in classes:
+            r = res[c]
+            aps[c].append(r["ap_voc"])
+            print(f"fold {k} {c:6s} AP {r['ap_voc']:.3f}  LAMR {r['lamr']:.3f}  "
+                  f"max recall {max(r['recall'], default=0):.3f}  boxes {r['n_gt']}  "
+                  f"train {secs:.0f} s",
+                  flush=True)
+    for c in classes:
+        print(f"mean {c:6s} AP {np.mean(aps[c]):.3f} ± {np.std(aps[c]):.3f}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak RSS {peak:.0f} MB; load {Path('/proc/loadavg').read_text().split()[:3]}")
+
+
+if __name__ == "__main__":
+    main()
