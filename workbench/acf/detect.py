@@ -18,6 +18,7 @@ import numpy as np
 
 from workbench.acf._kernels import scan_level_models
 from workbench.acf.boosting import BoostedTrees
+from workbench.acf.ldcf import check_filters, decorrelate
 from workbench.acf.options import AcfOptions
 from workbench.acf.prior import (
     gate_mask,
@@ -243,6 +244,10 @@ class Detector:
     options : AcfOptions (with the fitted ``pyramid.lambdas``)
     prior : str, ``raw``, ``overlay`` or ``prior``
     metadata : dict, provenance (data sets, counts, times) saved with the model
+    filters : (C, n_filter, w_filter, w_filter) float32 ndarray or None
+        Learned LDCF filters (:mod:`workbench.acf.ldcf`), present exactly when
+        ``options.filters`` is set: :meth:`pyramid` then returns the decorrelated
+        channels (``C * n_filter`` channels at ``2 * shrink``).
     """
 
     classes: list[str]
@@ -250,12 +255,32 @@ class Detector:
     options: AcfOptions
     prior: str = "raw"
     metadata: dict[str, Any] = field(default_factory=dict)
+    filters: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         missing = [c for c in self.classes if not any(m.spec.label == c for m in self.models)]
         if missing:
             raise WorkbenchError(f"detector has no model for classes {missing}")
+        want = self.options.filters
+        if (want is None) != (self.filters is None):
+            raise WorkbenchError(f"AcfOptions.filters is {want!r} but the detector "
+                                 f"{'has no' if self.filters is None else 'has'} learned LDCF "
+                                 f"filters; filters are learned in training, not switched "
+                                 f"at detection")
+        if self.filters is not None:
+            n_c = self.options.channels.n_channels + (3 if self.prior == "prior" else 0)
+            check_filters(self.filters, n_channels=n_c)
+            if self.filters.shape[1:3] != (want[1], want[0]):
+                raise WorkbenchError(f"LDCF filters have shape {self.filters.shape}, not "
+                                     f"AcfOptions.filters {want} (n_filter, w_filter); "
+                                     f"re-train the model")
+            grid = 2 * self.options.channels.shrink
+            bad = [m.spec.model_ds_pad for m in self.models
+                   if m.spec.model_ds_pad[0] % grid or m.spec.model_ds_pad[1] % grid]
+            if bad:
+                raise WorkbenchError(f"with LDCF filters model_ds_pad must be multiples of "
+                                     f"2 * shrink = {grid}, got {bad}; re-train the model")
 
     @property
     def min_ds(self) -> tuple[int, int]:
@@ -265,9 +290,17 @@ class Detector:
 
     @property
     def pad(self) -> tuple[int, int]:
-        """Pyramid padding (y, x) in pixels: the largest context margin of the models."""
-        return (max((m.spec.model_ds_pad[0] - m.spec.model_ds[0]) // 2 for m in self.models),
-                max((m.spec.model_ds_pad[1] - m.spec.model_ds[1]) // 2 for m in self.models))
+        """Pyramid padding (y, x) in pixels: the largest context margin of the models.
+
+        With LDCF filters it is rounded up to a multiple of ``2 * shrink``, so that
+        the padding stays whole cells of the decorrelated channels.
+        """
+        py = max((m.spec.model_ds_pad[0] - m.spec.model_ds[0]) // 2 for m in self.models)
+        px = max((m.spec.model_ds_pad[1] - m.spec.model_ds[1]) // 2 for m in self.models)
+        if self.filters is not None:
+            g = 2 * self.options.channels.shrink
+            py, px = -(-py // g) * g, -(-px // g) * g
+        return (py, px)
 
     def prepare(self, image: np.ndarray, layout: Any = None
                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -284,10 +317,11 @@ class Detector:
         return image, prior_channels(conf), conf
 
     def pyramid(self, image: np.ndarray, extra: np.ndarray | None = None) -> Pyramid:
-        """The shared channel pyramid of a prepared image."""
-        return chns_pyramid(image, min_ds=self.min_ds, pad=self.pad,
-                            channel_options=self.options.channels,
-                            options=self.options.pyramid, extra=extra)
+        """The shared channel pyramid of a prepared image (decorrelated with LDCF filters)."""
+        pyr = chns_pyramid(image, min_ds=self.min_ds, pad=self.pad,
+                           channel_options=self.options.channels,
+                           options=self.options.pyramid, extra=extra)
+        return pyr if self.filters is None else decorrelate(pyr, self.filters)
 
     def detect(self, image: np.ndarray, *, layout: Any = None,
                min_score: float | None = None) -> list[Box]:

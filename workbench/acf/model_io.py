@@ -2,7 +2,8 @@
 
 The JSON holds the format version, the options (``dataclasses.asdict``), the
 classes, the prior mode, each aspect model's window and calibration, and the
-training provenance; the ``.npz`` holds each model's tree arrays and is read
+training provenance; the ``.npz`` holds each model's tree arrays (and, for an
+LDCF model, its ``filters`` (C, n_filter, w, w) float32 array) and is read
 with ``allow_pickle=False``. A file of a newer format version is refused; a
 truncated or corrupt file raises :class:`~workbench.errors.WorkbenchError`.
 """
@@ -20,6 +21,7 @@ import numpy as np
 
 from workbench.acf.boosting import BoostedTrees
 from workbench.acf.detect import Detector, ShapeModel
+from workbench.acf.ldcf import check_filters
 from workbench.acf.options import PRIOR_MODES, options_from_dict
 from workbench.acf.regression import BoxRegressor
 from workbench.acf.shapes import ShapeSpec
@@ -62,10 +64,13 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
             arrays[f"m{k}_reg_range"] = np.stack([r.lo, r.hi]).astype(np.float64)
             models[-1]["regressor"] = {"pool": int(r.pool), "n_train": int(r.n_train)}
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "classes": detector.classes,
             "prior": detector.prior, "options": detector.options.to_dict(), "models": models,
             "metadata": detector.metadata}
+    if detector.filters is not None:  # LDCF filters (optional; older files have none)
+        arrays["filters"] = np.asarray(detector.filters, np.float32)
+        meta["filters"] = {"array": "filters", "shape": list(detector.filters.shape)}
+    np.savez_compressed(buf, **arrays)
     npz_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(npz_path, buf.getvalue())
     atomic_write_text(json_path, json.dumps(_plain(meta), indent=1) + "\n")
@@ -112,6 +117,18 @@ def load_detector(path: str | Path | None = None) -> Detector:
         prior = meta["prior"]
         if prior not in PRIOR_MODES:
             raise WorkbenchError(f"unknown prior mode {prior!r}", path=json_path)
+        filters = arrays.get("filters")
+        if (filters is None) != (options.filters is None):
+            raise WorkbenchError(f"the options' LDCF filters are {options.filters!r} but the "
+                                 f"arrays {'lack' if filters is None else 'hold'} a 'filters' "
+                                 f"array; re-save the model", path=npz_path)
+        n_chns = options.channels.n_channels + (3 if prior == "prior" else 0)
+        shrink = options.channels.shrink
+        if filters is not None:
+            check_filters(filters, n_channels=n_chns)
+            filters = filters.astype(np.float32)
+            n_chns *= filters.shape[1]
+            shrink *= 2
         models = []
         for k, m in enumerate(meta["models"]):
             trees = BoostedTrees(arrays[f"m{k}_fids"], arrays[f"m{k}_thrs"], arrays[f"m{k}_hs"],
@@ -120,9 +137,7 @@ def load_detector(path: str | Path | None = None) -> Detector:
                              tuple(m["model_ds_pad"]))
             if trees.fids.ndim != 2 or trees.fids.shape[1] != 3 or trees.hs.shape[1:] != (4,):
                 raise WorkbenchError(f"model {k} arrays have the wrong shape", path=npz_path)
-            n_feat = (options.channels.n_channels + (3 if prior == "prior" else 0)) * (
-                spec.model_ds_pad[0] // options.channels.shrink) * (
-                spec.model_ds_pad[1] // options.channels.shrink)
+            n_feat = n_chns * (spec.model_ds_pad[0] // shrink) * (spec.model_ds_pad[1] // shrink)
             if trees.fids.size and (trees.fids.min() < 0 or trees.fids.max() >= n_feat):
                 raise WorkbenchError(f"model {k} feature indices out of range", path=npz_path)
             rejection = arrays.get(f"m{k}_rejection")
@@ -131,11 +146,11 @@ def load_detector(path: str | Path | None = None) -> Detector:
                                      f"not ({trees.n_weak},)", path=npz_path)
             models.append(ShapeModel(spec, trees, tuple(m["calibration"]), int(m.get("n_pos", 0)),
                                      int(m.get("n_neg", 0)),
-                                     _load_regressor(m, k, arrays, spec, n_feat,
-                                                     options.channels.shrink, npz_path),
+                                     _load_regressor(m, k, arrays, spec, n_feat, shrink,
+                                                     npz_path),
                                      rejection))
         return Detector(list(meta["classes"]), models, options, prior,
-                        dict(meta.get("metadata", {})))
+                        dict(meta.get("metadata", {})), filters=filters)
     except (KeyError, TypeError, ValueError) as e:
         raise WorkbenchError(f"malformed detector file (missing or bad field {e}); re-save the "
                              f"model", path=json_path) from e

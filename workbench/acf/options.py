@@ -220,6 +220,15 @@ class AcfOptions:
         In ``prior`` mode, drop windows where the class cannot be
         (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps only the
         confidence channels, to measure what the gating adds.
+    filters : (w_filter, n_filter) or None
+        Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
+        ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
+        ``n_filter`` filters of ``w_filter x w_filter`` cells are learned per channel
+        from the positives (the leading eigenvectors of the channel's patch
+        covariance, :mod:`workbench.acf.ldcf`); every channel is then convolved with
+        them and downsampled by 2, so the channels grow ``n_filter``-fold, the
+        effective shrink doubles (a 4 px ``stride`` becomes one 8 px cell) and the
+        windows are multiples of ``2 * shrink``. None (default) = plain ACF.
     """
 
     channels: ChannelOptions = field(default_factory=ChannelOptions)
@@ -254,9 +263,13 @@ class AcfOptions:
     max_detections: int = 100
     auto_upsample: bool = True
     gate: bool = True
+    filters: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
+        if self.filters is not None:
+            _check_filters(self.filters)
+            object.__setattr__(self, "filters", tuple(int(v) for v in self.filters))
         if self.model_ds is not None:
             object.__setattr__(self, "model_ds", tuple(int(v) for v in self.model_ds))
             _check(len(self.model_ds) == 2 and min(self.model_ds) >= 2 * self.channels.shrink,
@@ -343,7 +356,7 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     if py.get("lambdas") is not None:
         py["lambdas"] = tuple(py["lambdas"])
     py_o = _build(PyramidOptions, py, path)
-    for key in ("n_weak", "model_ds"):
+    for key in ("n_weak", "model_ds", "filters"):
         if data.get(key) is not None:
             data[key] = tuple(data[key])
     return _build(AcfOptions, {**data, "channels": ch, "pyramid": py_o}, path)
@@ -357,6 +370,20 @@ def _build(cls, data: dict[str, Any], path: str | None):
             more = f"; did you mean {hint[0]!r}?" if hint else ""
             raise WorkbenchError(f"unknown {cls.__name__} option {key!r}{more}", path=path)
     return cls(**data)
+
+
+def _check_filters(value: Any) -> None:
+    """``filters`` must be (w_filter odd >= 1, n_filter in 1..w_filter**2)."""
+    msg = ("filters must be (w_filter, n_filter) with w_filter odd >= 1 and n_filter in "
+           "1..w_filter**2, e.g. (5, 4), or None")
+    try:
+        w, n = value
+        ok = (float(w) == int(w) and float(n) == int(n) and not isinstance(w, bool)
+              and not isinstance(n, bool))
+        w, n = int(w), int(n)
+    except (TypeError, ValueError):
+        raise WorkbenchError(f"{msg}, got {value!r}") from None
+    _check(ok and w >= 1 and w % 2 == 1 and 1 <= n <= w * w, msg, value)
 
 
 def _check(ok: bool, message: str, value: Any) -> None:

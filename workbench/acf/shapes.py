@@ -128,6 +128,7 @@ def shape_specs(
     n_shapes: int | None = None,
     cover: float | None = None,
     min_per_shape: int = 8,
+    ldcf: bool = False,
 ) -> tuple[list[ShapeSpec], np.ndarray]:
     """The aspect models of one class from its training box sizes.
 
@@ -146,6 +147,11 @@ def shape_specs(
         ``object_training_size`` is None.
     min_per_shape : never more aspect models than boxes / this
         (``AcfOptions.min_shape_boxes``, 8)
+    ldcf : bool
+        LDCF channels (``AcfOptions.filters`` set) are at ``2 * shrink``: ``model_ds`` and
+        ``model_ds_pad`` are then multiples of ``2 * shrink`` (a given ``model_ds`` is
+        rounded up to them, the computed sizes are rounded to the nearest); False
+        (default) keeps the multiples of ``shrink``.
 
     Two aspects may round to the same ``model_ds`` (aspects closer than the
     ``shrink`` grid resolves); both models are kept, as before: trained on
@@ -165,10 +171,11 @@ def shape_specs(
     ((76, 32), (100, 48))
     """
     wh = np.asarray(wh, float).reshape(-1, 2)
+    grid = 2 * shrink if ldcf else shrink
     if model_ds is not None:
         centres = np.array([model_ds[1] / model_ds[0]])
         assign = np.zeros(len(wh), np.int64)
-        sizes = [tuple(int(v) for v in model_ds)]
+        sizes = [tuple(int(v) if not ldcf else -(-int(v) // grid) * grid for v in model_ds)]
     else:
         centres, assign = cluster_aspects(wh[:, 0] / wh[:, 1], n_shapes=n_shapes,
                                           min_per_shape=min_per_shape)
@@ -183,13 +190,13 @@ def shape_specs(
             side = float(object_training_size)
         sizes = []
         for a in centres:
-            h = _round_to(side / np.sqrt(a), shrink)
-            w = _round_to(side * np.sqrt(a), shrink)
+            h = _round_to(side / np.sqrt(a), grid)
+            w = _round_to(side * np.sqrt(a), grid)
             sizes.append((max(h, 2 * shrink), max(w, 2 * shrink)))
     specs = []
     for h, w in sizes:
-        ph = h + 2 * shrink * int(np.ceil(pad_frac * h / shrink))
-        pw = w + 2 * shrink * int(np.ceil(pad_frac * w / shrink))
+        ph = h + 2 * grid * int(np.ceil(pad_frac * h / grid))
+        pw = w + 2 * grid * int(np.ceil(pad_frac * w / grid))
         specs.append(ShapeSpec(label, float(w / h), (int(h), int(w)), (int(ph), int(pw))))
     return specs, assign
 

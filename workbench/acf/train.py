@@ -35,6 +35,12 @@ import numpy as np
 from workbench.acf.boosting import BoostedTrees, train_boosted
 from workbench.acf.channels import compute_channels, conv_tri
 from workbench.acf.detect import Detector, ShapeModel, nms, scan_pyramid
+from workbench.acf.ldcf import (
+    context_cells,
+    decorrelate_window,
+    filters_from_covariance,
+    patch_covariance,
+)
 from workbench.acf.options import PRIOR_MODES, AcfOptions
 from workbench.acf.prior import (
     layout_confidences,
@@ -89,6 +95,7 @@ def crop_window(
     flip: bool = False,
     photometric: tuple[float, float, np.ndarray] | None = None,
     shear: float = 0.0,
+    filters: np.ndarray | None = None,
 ) -> np.ndarray:
     """Channels of a box cropped with context to the model window (a positive).
 
@@ -103,11 +110,38 @@ def crop_window(
     one side to the other: how a plate or sign on a wall seen at an angle fills its
     bounding box (``AcfOptions.jitter_shear``).
 
+    ``filters`` (the detector's learned LDCF filters, :mod:`workbench.acf.ldcf`) crops
+    :func:`~workbench.acf.ldcf.context_cells` more cells on each side, computes the
+    channels of the larger crop, filters and downsamples them and keeps the window's
+    cells: a window of the decorrelated pyramid, without the zeros a filter would see
+    at the edge of a tight crop (``acfTrain`` crops ``modelDsBig`` for the same reason).
+
     Returns
     -------
-    (C * h * w,) float32 ndarray, the flattened (C, h, w) window
+    (C * h * w,) float32 ndarray, the flattened (C, h, w) window (with ``filters``:
+    ``(C * n_filter, h / 2, w / 2)``)
     """
     o = options or AcfOptions()
+    if filters is None:
+        chns = _crop_channels(image, box_xywh, spec, extra, o, flip, photometric, shear)
+        return np.ascontiguousarray(chns, np.float32).ravel()
+    sh = o.channels.shrink
+    if spec.model_ds_pad[0] % (2 * sh) or spec.model_ds_pad[1] % (2 * sh):
+        raise WorkbenchError(f"with LDCF filters model_ds_pad must be multiples of 2 * shrink "
+                             f"= {2 * sh}, got {spec.model_ds_pad}; make the specs with "
+                             f"shape_specs(..., ldcf=True)")
+    m = context_cells(filters.shape[-1])
+    big = replace(spec, model_ds_pad=(spec.model_ds_pad[0] + 2 * m * sh,
+                                      spec.model_ds_pad[1] + 2 * m * sh))
+    chns = _crop_channels(image, box_xywh, big, extra, o, flip, photometric, shear)
+    return decorrelate_window(np.ascontiguousarray(chns, np.float32), filters, m).ravel()
+
+
+def _crop_channels(image: np.ndarray, box_xywh: Sequence[float], spec: ShapeSpec,
+                   extra: np.ndarray | None, o: AcfOptions, flip: bool,
+                   photometric: tuple[float, float, np.ndarray] | None,
+                   shear: float) -> np.ndarray:
+    """(C, h, w) smoothed channels of the crop of :func:`crop_window` (see there)."""
     x, y, w, h = (float(v) for v in box_xywh)
     cx, cy = x + w / 2, y + h / 2
     area = w * h
@@ -147,7 +181,7 @@ def crop_window(
     if o.pyramid.smooth > 0:
         c = conv_tri(np.ascontiguousarray(chns.transpose(1, 2, 0)), o.pyramid.smooth)
         chns = c.reshape(c.shape[0], c.shape[1], -1).transpose(2, 0, 1)
-    return np.ascontiguousarray(chns, np.float32).ravel()
+    return chns
 
 
 def _shear_window(img: np.ndarray, ex: np.ndarray | None, spec: ShapeSpec, shear: float
@@ -456,7 +490,8 @@ def train_detector(
                            object_training_size=opts.object_training_size,
                            model_ds=opts.model_ds, pad_frac=opts.model_ds_pad_frac,
                            n_shapes=1 if opts.model_ds is not None else opts.n_shapes,
-                           cover=opts.window_cover, min_per_shape=opts.min_shape_boxes)
+                           cover=opts.window_cover, min_per_shape=opts.min_shape_boxes,
+                           ldcf=opts.filters is not None)
         specs.extend(s)
     small = _small_fraction(specs, gts, classes)
     if opts.auto_upsample and opts.pyramid.n_oct_up == 0 and small > 0.1:
@@ -475,6 +510,11 @@ def train_detector(
     # ---- positives
     pos_feats: list[list[np.ndarray]] = [[] for _ in specs]
     with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
+    # ---- LDCF filters (acfTrain's chnsCorrelation), on the unjittered positives
+    filters = None
+    if opts.filters is not None:
+        filters, ldcf_report = _learn_filters(images, gts, with_pos, specs, classes, opts,
+                                              progress)
 
     jitter_seeds = gen.integers(0, 2**31, len(gts))
 
@@ -490,10 +530,11 @@ def train_detector(
                                                opts.shape_share), strict=True):
                 for j in ks:
                     k = idx[int(j)]
-                    out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts)))
+                    out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
+                                               filters=filters)))
                     if opts.flip:
                         out.append((k, crop_window(img, b, specs[k], extra=ex, options=opts,
-                                                   flip=True)))
+                                                   flip=True, filters=filters)))
                     for _ in range(opts.n_jitter):
                         jb = _jittered(b, opts.jitter, r)
                         fl = bool(opts.flip and r.random() < 0.5)
@@ -502,7 +543,8 @@ def train_detector(
                         sh = (float(r.uniform(-opts.jitter_shear, opts.jitter_shear))
                               if opts.jitter_shear > 0 else 0.0)
                         out.append((k, crop_window(img, jb, specs[k], extra=ex, options=opts,
-                                                   flip=fl, photometric=pm, shear=sh)))
+                                                   flip=fl, photometric=pm, shear=sh,
+                                                   filters=filters)))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):
@@ -518,7 +560,8 @@ def train_detector(
             xp = xp[gen.choice(len(xp), opts.n_pos, replace=False)]
         x_pos.append(xp)
     # ---- stages
-    detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior)
+    detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior,
+                        filters=filters)
     neg_source = ConcatDatasetIndex(dataset, negatives)
     sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts)]
                        if negatives is not None
@@ -582,7 +625,46 @@ def train_detector(
         "layouts": layouts if prior != "raw" else None,
         "small_positive_fraction": round(small, 4),
     })
+    if filters is not None:
+        detector.metadata["ldcf"] = ldcf_report
     return detector
+
+
+def _learn_filters(images: _Images, gts: list[_Gt], with_pos: list[int],
+                   specs: list[ShapeSpec], classes: Sequence[str], opts: AcfOptions,
+                   progress: bool) -> tuple[np.ndarray, dict[str, Any]]:
+    """LDCF filters from the channels of every training box's crop (no flips, no jitter).
+
+    Each box is cropped once, to its nearest aspect model's ``model_ds_pad`` (the
+    toolbox's ``IsOrig1``); the filters are shared by all models and classes, since
+    they share the pyramid.
+    """
+    w_filter, n_filter = opts.filters
+
+    def crops(i: int, img: np.ndarray, ex: np.ndarray | None) -> list[np.ndarray]:
+        out = []
+        for c in classes:
+            bx = gts[i].pos[c]
+            idx = [k for k, s in enumerate(specs) if s.label == c]
+            if len(bx) == 0:
+                continue
+            for b, j in zip(bx, assign_shapes([specs[k] for k in idx], bx[:, 2:]), strict=True):
+                spec = specs[idx[int(j)]]
+                f = crop_window(img, b, spec, extra=ex, options=opts)
+                out.append(f.reshape(-1, spec.model_ds_pad[0] // opts.channels.shrink,
+                                     spec.model_ds_pad[1] // opts.channels.shrink))
+        return out
+
+    windows = [w for res in _progress(images.map(crops, with_pos), len(with_pos),
+                                      "LDCF filters", progress) for w in res]
+    cov = patch_covariance(windows, w_filter)
+    filters = filters_from_covariance(cov, n_filter)
+    vals = np.sort(np.linalg.eigvalsh(cov), axis=1)[:, ::-1]
+    kept = vals[:, :n_filter].sum(axis=1) / np.maximum(vals.sum(axis=1), 1e-12)
+    report = {"w_filter": int(w_filter), "n_filter": int(n_filter),
+              "n_windows": len(windows), "shape": list(filters.shape),
+              "variance_kept": [round(float(v), 4) for v in kept]}
+    return filters, report
 
 
 def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0.98,
@@ -648,7 +730,6 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
     pairs = source.pairs()
     order = gen.permutation(len(pairs))
     seeds = gen.integers(0, 2**31, len(pairs))
-    sh = opts.channels.shrink
     # few images: take more windows from each so that a stage still gets ~n_neg
     per_image = max(opts.n_per_neg, int(np.ceil(want / max(len(pairs), 1))))
 
@@ -663,7 +744,7 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
         for _k, m in enumerate(detector.models):
             avoid = gts[i].avoid[m.spec.label] if part == 0 else np.zeros((0, 4))
             if stage == 0:
-                b, where = _random_windows(pyr, m.spec, sh, per_image * 4, r)
+                b, where = _random_windows(pyr, m.spec, pyr.shrink, per_image * 4, r)
                 score = r.random(len(b))
             else:
                 b, score, where = scan_pyramid(pyr, m, stride=opts.stride,
@@ -679,7 +760,8 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
             # (acfTrain's sampleWins): windows read from the (approximated, zero-padded)
             # pyramid differ systematically from the crops, and boosting learns that
             # difference instead of the object
-            out.append(window_crops(img, b[keep], m.spec, extra=ex, options=opts))
+            out.append(window_crops(img, b[keep], m.spec, extra=ex, options=opts,
+                                    filters=detector.filters))
         return out
 
     chunk = max(2, 2 * n_jobs)
@@ -703,7 +785,8 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
 
 def window_crops(image: np.ndarray, boxes_xywh: np.ndarray, spec: ShapeSpec, *,
                  extra: np.ndarray | None = None,
-                 options: AcfOptions | None = None) -> np.ndarray:
+                 options: AcfOptions | None = None,
+                 filters: np.ndarray | None = None) -> np.ndarray:
     """Features of object windows cropped from an image like positives -> (n, F) float32.
 
     Parameters
@@ -712,11 +795,13 @@ def window_crops(image: np.ndarray, boxes_xywh: np.ndarray, spec: ShapeSpec, *,
     boxes_xywh : (n, 4) ndarray, object windows (x, y, w, h) in pixels
     spec : ShapeSpec of the model
     extra : (H, W, K) float32 prior channels, optional
+    filters : the detector's LDCF filters, optional (:func:`crop_window`)
     """
     b = np.asarray(boxes_xywh, float).reshape(-1, 4)
     if len(b) == 0:
         return np.zeros((0, 0), np.float32)
-    return np.stack([crop_window(image, box, spec, extra=extra, options=options) for box in b])
+    return np.stack([crop_window(image, box, spec, extra=extra, options=options,
+                                 filters=filters) for box in b])
 
 
 def _random_windows(pyr: Pyramid, spec: ShapeSpec, sh: int, n: int,

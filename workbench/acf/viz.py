@@ -98,11 +98,18 @@ def plot_weak_learners(detector: Detector, *, model: int = 0, n: int = 10):
     import matplotlib.pyplot as plt
 
     m = detector.models[model]
-    sh = detector.options.channels.shrink
+    copts = detector.options.channels
+    n_base = copts.n_channels + (3 if detector.prior == "prior" else 0)
+    base = channel_names(copts, n_base - copts.n_channels)
+    if detector.filters is None:
+        sh, names = copts.shrink, base
+    else:  # LDCF: channel f * C + c is channel c through filter f, at 2 * shrink
+        sh = 2 * copts.shrink
+        names = [f"{b} * filter {f}" for f in range(detector.filters.shape[1]) for b in base]
     mh, mw = m.spec.model_ds_pad[0] // sh, m.spec.model_ds_pad[1] // sh
     n_ch = int(m.trees.fids.max()) // (mh * mw) + 1 if m.trees.n_weak else 1
-    n_ch = max(n_ch, detector.options.channels.n_channels)
-    names = channel_names(detector.options.channels, n_ch - detector.options.channels.n_channels)
+    n_ch = max(n_ch, len(names))
+    names = names + [f"channel {c}" for c in range(len(names), n_ch)]
     counts = np.zeros((n_ch, mh, mw))
     for t in range(min(n, m.trees.n_weak)):
         for f in m.trees.fids[t]:

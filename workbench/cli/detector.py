@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fit a soft-cascade rejection trace keeping this fraction of the "
                         "training boxes (multiple-instance pruning, docs/acf.md; default "
                         "0.98); none = Dollar's constant threshold only")
+    t.add_argument("--filters", default=None, metavar="W,N",
+                   help="locally decorrelated channels (LDCF, Nam et al. 2014): N filters of "
+                        "W x W cells per channel, e.g. 5,4 (default: none, plain ACF)")
     t.add_argument("--no-box-regression", action="store_true",
                    help="do not fit box regressors (workbench.acf.regression)")
     t.add_argument("--seed", type=int, default=0)
@@ -96,16 +99,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _load_data(specs: list[str]):
-    from workbench.datasets import load
-    from workbench.datasets.base import ListDataset
+    from workbench.datasets import concat, load
 
-    sets = [load(s) for s in specs]
-    if len(sets) == 1:
-        return sets[0]
-    index = [(k, i) for k, ds in enumerate(sets) for i in range(len(ds))]
-    anns = [sets[k].annotation(i) for k, i in index]
-    return ListDataset(anns, lambda j: sets[index[j][0]].image(index[j][1]),
-                       name="+".join(ds.name for ds in sets))
+    return concat([load(s) for s in specs])
+
+
+def _int_list(value: str, what: str) -> tuple[int, ...]:
+    """``"32,128,512"`` as a tuple of ints; ``what`` starts the error message."""
+    from workbench.errors import WorkbenchError
+
+    try:
+        return tuple(int(v) for v in value.split(","))
+    except ValueError as e:
+        raise WorkbenchError(f"{what}, got {value!r}") from e
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -116,21 +122,19 @@ def run_train(args: argparse.Namespace) -> int:
     base = AcfOptions()
     n_weak = base.n_weak
     if args.n_weak:
-        try:
-            n_weak = tuple(int(v) for v in args.n_weak.split(","))
-        except ValueError as e:
-            raise WorkbenchError(f"--n-weak must be integers like 32,128,512, got "
-                                 f"{args.n_weak!r}") from e
+        n_weak = _int_list(args.n_weak, "--n-weak must be integers like 32,128,512")
     elif args.stages is not None:
         if not 1 <= args.stages <= len(base.n_weak):
             raise WorkbenchError(f"--stages must be in 1..{len(base.n_weak)}, got {args.stages}")
         n_weak = base.n_weak[: args.stages]
     casc_recall = _casc_recall(args.casc_recall, base.casc_recall)
+    filters = (_int_list(args.filters, "--filters must be two integers W,N like 5,4")
+               if args.filters else None)
     opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
                       photometric=args.photometric,
-                      casc_recall=casc_recall)
+                      casc_recall=casc_recall, filters=filters)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -145,6 +149,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --photometric {args.photometric:g}"
     if args.casc_recall is not None:
         extra += f" --casc-recall {casc_recall if casc_recall is not None else 'none'}"
+    if filters is not None:
+        extra += f" --filters {filters[0]},{filters[1]}"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
