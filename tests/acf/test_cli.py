@@ -53,6 +53,7 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
 @pytest.mark.parametrize("flag, value, message", [
     ("--stages", "9", "--stages must be in 1..4"),
     ("--photometric", "2", "photometric"),
+    ("--n-jitter", "-1", "n_jitter must be >= 0"),
     ("--casc-recall", "0", "--casc-recall must be in (0, 1]"),
     ("--casc-recall", "most", "--casc-recall must be in (0, 1] or none"),
 ])
@@ -80,14 +81,15 @@ def test_photometric_casc_recall_and_no_box_regression_flags_reach_the_model(coc
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
-                 "--out", str(model)]) == 0
+                 "--n-jitter", "2", "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
+    assert det.options.n_jitter == 2
     assert all(getattr(m, "regressor", None) is None for m in det.models)
     assert all(m.rejection is not None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
-    assert "--casc-recall 0.9" in command
+    assert "--casc-recall 0.9" in command and "--n-jitter 2" in command
 
 
 def test_casc_recall_none_trains_the_toolbox_constant_cascade(coco_dir, tmp_path):

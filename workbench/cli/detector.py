@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--n-shapes", type=int, default=None, metavar="K",
                    help="aspect models per class (default: 1-3 from the box aspects)")
     t.add_argument("--n-neg", type=int, default=5000, help="negatives per stage and model")
+    t.add_argument("--n-jitter", type=int, default=None, metavar="N",
+                   help="jittered copies of each positive box (default 4; 12 found more "
+                        "rendered doors and signs, docs/acf.md)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
     t.add_argument("--casc-recall", default=None, metavar="R|none",
@@ -134,6 +137,7 @@ def run_train(args: argparse.Namespace) -> int:
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
                       photometric=args.photometric,
+                      n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
                       casc_recall=casc_recall, filters=filters)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
@@ -145,6 +149,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --object-training-size {args.object_training_size}"
     if args.n_shapes is not None:
         extra += f" --n-shapes {args.n_shapes}"
+    if args.n_jitter is not None:
+        extra += f" --n-jitter {args.n_jitter}"
     if args.photometric:
         extra += f" --photometric {args.photometric:g}"
     if args.casc_recall is not None:

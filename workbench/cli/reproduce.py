@@ -30,9 +30,32 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="local worker processes (joblib)")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the tasks on an existing Dask scheduler instead")
+    p.add_argument("--acf", default=None, metavar="JSON",
+                   help='AcfOptions overrides for every detector, e.g. \'{"n_jitter": 12}\' '
+                        "(default: the toolbox's options)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
+
+
+def _acf_overrides(text: str | None) -> dict:
+    """The ``--acf`` JSON object, checked by building the AcfOptions it describes."""
+    from workbench.errors import WorkbenchError
+    from workbench.experiments.detection import acf_options
+
+    if not text:
+        return {}
+    try:
+        acf = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise WorkbenchError(f"--acf is not JSON ({e.msg}): {text!r}") from e
+    if not isinstance(acf, dict):
+        raise WorkbenchError(f'--acf must be a JSON object like {{"n_jitter": 12}}, got {text!r}')
+    try:
+        acf_options(acf)
+    except TypeError as e:
+        raise WorkbenchError(f"--acf names an option AcfOptions does not have: {e}") from e
+    return acf
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
 
     experiments = tuple(args.experiments) if args.experiments else EXPERIMENTS
     options = ReproduceOptions(quick=args.quick, seed=args.seed, experiments=experiments,
-                               real=tuple(args.data_real), folds=args.folds)
+                               real=tuple(args.data_real), folds=args.folds,
+                               acf=_acf_overrides(args.acf))
     result = reproduce(options, args.out, cache_dir=args.cache, n_jobs=args.jobs,
                        dask_address=args.dask, progress=not args.no_progress)
     summary = {
