@@ -189,6 +189,10 @@ class AcfOptions:
     n_jitter : int
         Extra positives per box with the box shifted and scaled at random (4);
         with the few hundred boxes of real sets this matters more than the trees.
+        12 gained in every check of the sixth session (rendered doors AP 0.910 ->
+        0.927 and 0.895 -> 0.915 for two seeds, signs 0.764 -> 0.792, real doors
+        3-fold 0.128 -> 0.140; docs/acf.md), but makes 2.3x the positives, so the
+        default stays 4 until the full-size reproduction is timed with it.
     jitter : float
         Jitter amplitude as a fraction of the box size (0.05).
     photometric : float
