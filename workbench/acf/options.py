@@ -189,10 +189,11 @@ class AcfOptions:
     n_jitter : int
         Extra positives per box with the box shifted and scaled at random (4);
         with the few hundred boxes of real sets this matters more than the trees.
-        12 gained in every check of the sixth session (rendered doors AP 0.910 ->
-        0.927 and 0.895 -> 0.915 for two seeds, signs 0.764 -> 0.792, real doors
-        3-fold 0.128 -> 0.140; docs/acf.md), but makes 2.3x the positives, so the
-        default stays 4 until the full-size reproduction is timed with it.
+        12 helps small training sets (300 rendered scenes: doors AP 0.910 -> 0.927
+        and 0.895 -> 0.915 for two seeds, signs 0.764 -> 0.792; real doors 3-fold
+        0.128 -> 0.140) but is neutral at the thesis's 500-900 scenes (doors 0.925 ->
+        0.929, partial 0.846 -> 0.843, signs 0.774 -> 0.764) and trains up to ~1.7x
+        longer (docs/acf.md, "Sixth session"), so the default stays 4.
     jitter : float
         Jitter amplitude as a fraction of the box size (0.05).
     photometric : float

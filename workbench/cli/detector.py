@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="aspect models per class (default: 1-3 from the box aspects)")
     t.add_argument("--n-neg", type=int, default=5000, help="negatives per stage and model")
     t.add_argument("--n-jitter", type=int, default=None, metavar="N",
-                   help="jittered copies of each positive box (default 4; 12 found more "
-                        "rendered doors and signs, docs/acf.md)")
+                   help="jittered copies of each positive box (default 4; 12 helps small "
+                        "labelled sets such as real doors, docs/acf.md)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
     t.add_argument("--casc-recall", default=None, metavar="R|none",
