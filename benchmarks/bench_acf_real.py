@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import time
 import warnings
@@ -28,7 +29,8 @@ from workbench.datasets import concat, load
 from workbench.experiments.chapter6 import kfold_indices
 from workbench.experiments.detection import acf_options, evaluate_detector_on
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = Path(os.environ.get("SCENE_WORKBENCH_DATA")
+            or Path(__file__).resolve().parents[1].parent / "shared" / "data")
 
 
 def main() -> None:
