@@ -21,6 +21,7 @@ from workbench.acf.boosting import BoostedTrees
 from workbench.acf.ldcf import check_filters, decorrelate
 from workbench.acf.options import AcfOptions
 from workbench.acf.prior import (
+    N_PRIOR_CHANNELS,
     gate_mask,
     layout_confidences,
     overlay_image,
@@ -233,6 +234,11 @@ def scan_pyramid_models(
     return out
 
 
+def base_channels(options: AcfOptions, prior: str) -> int:
+    """Channels of the pyramid before LDCF: Dollár's ten, plus the prior's in ``prior`` mode."""
+    return options.channels.n_channels + (N_PRIOR_CHANNELS if prior == "prior" else 0)
+
+
 @dataclass
 class Detector:
     """A multi-class, multi-aspect ACF detector.
@@ -269,8 +275,7 @@ class Detector:
                                  f"filters; filters are learned in training, not switched "
                                  f"at detection")
         if self.filters is not None:
-            n_c = self.options.channels.n_channels + (3 if self.prior == "prior" else 0)
-            check_filters(self.filters, n_channels=n_c)
+            check_filters(self.filters, n_channels=base_channels(self.options, self.prior))
             if self.filters.shape[1:3] != (want[1], want[0]):
                 raise WorkbenchError(f"LDCF filters have shape {self.filters.shape}, not "
                                      f"AcfOptions.filters {want} (n_filter, w_filter); "

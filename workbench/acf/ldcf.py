@@ -52,7 +52,8 @@ from workbench.acf.pyramid import Pyramid
 from workbench.errors import WorkbenchError
 
 __all__ = ["patch_covariance", "ldcf_filters", "filters_from_covariance", "filter_channels",
-           "decorrelate", "decorrelate_window", "context_cells", "check_filters"]
+           "decorrelate", "decorrelate_window", "context_cells", "check_filters",
+           "variance_kept"]
 
 
 def patch_covariance(windows: Sequence[np.ndarray], w_filter: int) -> np.ndarray:
@@ -153,6 +154,27 @@ def filters_from_covariance(cov: np.ndarray, n_filter: int) -> np.ndarray:
                 v = -v
             out[c, f] = v.reshape(w, w)
     return out
+
+
+def variance_kept(cov: np.ndarray, n_filter: int) -> np.ndarray:
+    """Fraction of each channel's patch variance the ``n_filter`` leading filters keep.
+
+    Parameters
+    ----------
+    cov : (C, w**2, w**2) float ndarray (:func:`patch_covariance`)
+    n_filter : int
+
+    Returns
+    -------
+    (C,) float ndarray, the sum of the ``n_filter`` largest eigenvalues over the trace
+
+    Examples
+    --------
+    >>> variance_kept(np.diag([3.0, 1.0])[None], 1).tolist()
+    [0.75]
+    """
+    vals = np.sort(np.linalg.eigvalsh(cov), axis=1)[:, ::-1]
+    return vals[:, :n_filter].sum(axis=1) / np.maximum(vals.sum(axis=1), 1e-12)
 
 
 def check_filters(filters: Sequence[int] | np.ndarray, n_channels: int | None = None

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from workbench.acf.boosting import BoostedTrees
-from workbench.acf.detect import Detector, ShapeModel
+from workbench.acf.detect import Detector, ShapeModel, base_channels
 from workbench.acf.ldcf import check_filters
 from workbench.acf.options import PRIOR_MODES, options_from_dict
 from workbench.acf.regression import BoxRegressor
@@ -122,7 +122,7 @@ def load_detector(path: str | Path | None = None) -> Detector:
             raise WorkbenchError(f"the options' LDCF filters are {options.filters!r} but the "
                                  f"arrays {'lack' if filters is None else 'hold'} a 'filters' "
                                  f"array; re-save the model", path=npz_path)
-        n_chns = options.channels.n_channels + (3 if prior == "prior" else 0)
+        n_chns = base_channels(options, prior)
         shrink = options.channels.shrink
         if filters is not None:
             check_filters(filters, n_channels=n_chns)

@@ -31,6 +31,7 @@ from workbench.annotation import FACES, LayoutAnnotation
 from workbench.errors import WorkbenchError
 
 __all__ = [
+    "N_PRIOR_CHANNELS",
     "FACE_COLOURS",
     "layout_confidences",
     "prior_channels",
@@ -104,6 +105,10 @@ def _one_hot(label_map: np.ndarray) -> np.ndarray:
     rr, cc = np.nonzero(valid)
     out[rr, cc, lm[valid] - 1] = 1.0
     return out
+
+
+#: Channels :func:`prior_channels` adds to Dollár's ten in ``prior`` mode.
+N_PRIOR_CHANNELS: int = 3
 
 
 def prior_channels(conf: np.ndarray) -> np.ndarray:

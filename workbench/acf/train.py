@@ -40,6 +40,7 @@ from workbench.acf.ldcf import (
     decorrelate_window,
     filters_from_covariance,
     patch_covariance,
+    variance_kept,
 )
 from workbench.acf.options import PRIOR_MODES, AcfOptions
 from workbench.acf.prior import (
@@ -659,8 +660,7 @@ def _learn_filters(images: _Images, gts: list[_Gt], with_pos: list[int],
                                       "LDCF filters", progress) for w in res]
     cov = patch_covariance(windows, w_filter)
     filters = filters_from_covariance(cov, n_filter)
-    vals = np.sort(np.linalg.eigvalsh(cov), axis=1)[:, ::-1]
-    kept = vals[:, :n_filter].sum(axis=1) / np.maximum(vals.sum(axis=1), 1e-12)
+    kept = variance_kept(cov, n_filter)
     report = {"w_filter": int(w_filter), "n_filter": int(n_filter),
               "n_windows": len(windows), "shape": list(filters.shape),
               "variance_kept": [round(float(v), 4) for v in kept]}

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from workbench.acf.channels import channel_names, compute_channels
-from workbench.acf.detect import Detector
+from workbench.acf.detect import Detector, base_channels
 from workbench.acf.options import AcfOptions, PyramidOptions
 from workbench.acf.pyramid import chns_pyramid
 from workbench.annotation import Box
@@ -99,8 +99,7 @@ def plot_weak_learners(detector: Detector, *, model: int = 0, n: int = 10):
 
     m = detector.models[model]
     copts = detector.options.channels
-    n_base = copts.n_channels + (3 if detector.prior == "prior" else 0)
-    base = channel_names(copts, n_base - copts.n_channels)
+    base = channel_names(copts, base_channels(detector.options, detector.prior) - copts.n_channels)
     if detector.filters is None:
         sh, names = copts.shrink, base
     else:  # LDCF: channel f * C + c is channel c through filter f, at 2 * shrink
