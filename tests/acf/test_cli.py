@@ -54,6 +54,7 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     ("--stages", "9", "--stages must be in 1..4"),
     ("--photometric", "2", "photometric"),
     ("--n-jitter", "-1", "n_jitter must be >= 0"),
+    ("--tree-depth", "9", "tree_depth must be in 1..6"),
     ("--casc-recall", "0", "--casc-recall must be in (0, 1]"),
     ("--casc-recall", "most", "--casc-recall must be in (0, 1] or none"),
 ])
@@ -73,23 +74,24 @@ def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
     assert "detector file not found" in capsys.readouterr().err
 
 
-def test_photometric_casc_recall_and_no_box_regression_flags_reach_the_model(coco_dir, tmp_path,
-                                                                            capsys):
+def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     from workbench.acf import load_detector
 
     model = tmp_path / "door"
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
-                 "--n-jitter", "2", "--out", str(model)]) == 0
+                 "--n-jitter", "2", "--tree-depth", "3", "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
-    assert det.options.n_jitter == 2
+    assert det.options.n_jitter == 2 and det.options.tree_depth == 3
+    assert all(m.trees.fids.shape[1] == 7 for m in det.models)
     assert all(getattr(m, "regressor", None) is None for m in det.models)
     assert all(m.rejection is not None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
     assert "--casc-recall 0.9" in command and "--n-jitter 2" in command
+    assert "--tree-depth 3" in command
 
 
 def test_casc_recall_none_trains_the_toolbox_constant_cascade(coco_dir, tmp_path):

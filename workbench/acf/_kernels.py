@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["scan_level", "window_features"]
+__all__ = ["scan_level", "scan_level_models", "scan_level_models_deep", "window_features"]
 
 
 @njit(cache=True, nogil=True)
@@ -228,4 +228,72 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw, step,
             cols[n_out] = bq % w
             scores[n_out] = score[q]
             n_out += 1
+    return mods[:n_out], rows[:n_out], cols[:n_out], scores[:n_out]
+
+
+@njit(cache=True, nogil=True)
+def scan_level_models_deep(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw,
+                           step):  # pragma: no cover - compiled
+    """:func:`scan_level_models` for complete trees of any depth, depth first.
+
+    Each window runs through its model's trees in order (``acfDetect1``), each tree
+    from the root: node ``k`` goes to ``2k + 1`` when its feature is ``< thr``, else
+    to ``2k + 2``, until a leaf ``node - (2**d - 1)``; the window is dropped as soon
+    as its running float32 score after tree ``t`` is ``<= rej[t]``. The same windows
+    and scores as :func:`scan_level_models` for depth-2 trees, in the same order
+    (tested); used for the other depths.
+
+    Parameters
+    ----------
+    fc, fr, fq : (T, 2**d - 1) int64, channel, row and column of each node's feature
+    thrs : (T, 2**d - 1) float32, hs : (T, 2**d) float32
+    (the rest as :func:`scan_level_models`)
+    """
+    c_n, h, w = chns.shape
+    hw = h * w
+    flat = chns.reshape(-1)
+    n_t, n_nodes = fc.shape
+    offs = np.empty((n_t, n_nodes), np.int64)
+    for t in range(n_t):
+        for k in range(n_nodes):
+            offs[t, k] = fc[t, k] * hw + fr[t, k] * w + fq[t, k]
+    n_m = t_start.shape[0] - 1
+    n_max = 0
+    for m in range(n_m):
+        n_r = (h - mh[m]) // step + 1
+        n_c = (w - mw[m]) // step + 1
+        if n_r > 0 and n_c > 0:
+            n_max += n_r * n_c
+    mods = np.empty(n_max, np.int64)
+    rows = np.empty(n_max, np.int64)
+    cols = np.empty(n_max, np.int64)
+    scores = np.empty(n_max, np.float32)
+    n_out = 0
+    for m in range(n_m):
+        n_r = (h - mh[m]) // step + 1
+        n_c = (w - mw[m]) // step + 1
+        if n_r <= 0 or n_c <= 0:
+            continue
+        for i in range(n_r):
+            for j in range(n_c):
+                b = i * step * w + j * step
+                score = np.float32(0.0)
+                alive = True
+                for t in range(t_start[m], t_start[m + 1]):
+                    k = 0
+                    while k < n_nodes:
+                        if flat[b + offs[t, k]] < thrs[t, k]:
+                            k = 2 * k + 1
+                        else:
+                            k = 2 * k + 2
+                    score += hs[t, k - n_nodes]
+                    if score <= rej[t]:
+                        alive = False
+                        break
+                if alive:
+                    mods[n_out] = m
+                    rows[n_out] = i * step
+                    cols[n_out] = j * step
+                    scores[n_out] = score
+                    n_out += 1
     return mods[:n_out], rows[:n_out], cols[:n_out], scores[:n_out]

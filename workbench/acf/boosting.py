@@ -1,4 +1,4 @@
-"""Real AdaBoost over depth-2 trees, and the boosted classifier (``adaBoostTrain``).
+"""Real AdaBoost over decision trees, and the boosted classifier (``adaBoostTrain``).
 
 References
 ----------
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.acf.trees import fit_quantizer, train_tree, tree_leaves
+from workbench.acf.trees import fit_quantizer, train_tree, tree_depth, tree_leaves
 from workbench.errors import WorkbenchError
 
 __all__ = ["BoostedTrees", "train_boosted"]
@@ -22,13 +22,14 @@ __all__ = ["BoostedTrees", "train_boosted"]
 
 @dataclass
 class BoostedTrees:
-    """A sum of depth-2 trees ``H(x) = sum_t hs[t, leaf_t(x)]``.
+    """A sum of trees ``H(x) = sum_t hs[t, leaf_t(x)]``, complete trees of depth ``d``.
 
     Attributes
     ----------
-    fids : (T, 3) int32, node feature indices into the flattened (C, h, w) window
-    thrs : (T, 3) float32, node thresholds (``x < thr`` goes left)
-    hs : (T, 4) float32, leaf values
+    fids : (T, 2**d - 1) int32, node feature indices into the flattened (C, h, w)
+        window, in heap order (:mod:`workbench.acf.trees`; (T, 3) for depth 2)
+    thrs : (T, 2**d - 1) float32, node thresholds (``x < thr`` goes left)
+    hs : (T, 2**d) float32, leaf values
     losses : (T,) float64, training exponential loss after each tree
     """
 
@@ -40,6 +41,10 @@ class BoostedTrees:
     @property
     def n_weak(self) -> int:
         return int(self.fids.shape[0])
+
+    @property
+    def depth(self) -> int:
+        return tree_depth(self.fids)
 
     def leaf_values(self, x: np.ndarray) -> np.ndarray:
         """Each tree's leaf value for raw features ``x (n, F)`` -> (n, n_weak)."""
@@ -56,18 +61,20 @@ def train_boosted(
     x_neg: np.ndarray,
     *,
     n_weak: int,
+    depth: int = 2,
     n_bins: int = 256,
     frac_ftrs: float = 1.0,
     rng: int | np.random.Generator | None = 0,
     min_loss: float = 1e-40,
 ) -> BoostedTrees:
-    """Real AdaBoost of ``n_weak`` depth-2 trees.
+    """Real AdaBoost of ``n_weak`` trees of ``depth`` levels (2, ACF's default).
 
     Parameters
     ----------
     x_pos : (n_pos, F) float32 ndarray, positive windows' features
     x_neg : (n_neg, F) float32 ndarray, negative windows' features
     n_weak : number of trees
+    depth : tree depth (``pTree.maxDepth``)
     n_bins, frac_ftrs : quantisation bins and fraction of features per node
     rng : seed or Generator for the feature subsets
 
@@ -102,7 +109,8 @@ def train_boosted(
     fids, thrs, hs, losses = [], [], [], []
     w = w0.copy()
     for _ in range(n_weak):
-        f, t, leaf_vals, leaf = train_tree(xt, w, y, quant, frac_ftrs=frac_ftrs, rng=gen)
+        f, t, leaf_vals, leaf = train_tree(xt, w, y, quant, depth=depth, frac_ftrs=frac_ftrs,
+                                          rng=gen)
         h += leaf_vals[leaf]
         w = w0 * np.exp(-ys * h)
         loss = float(w.sum())

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.acf._kernels import scan_level_models
+from workbench.acf._kernels import scan_level_models, scan_level_models_deep
 from workbench.acf.boosting import BoostedTrees
 from workbench.acf.ldcf import check_filters, decorrelate
 from workbench.acf.options import AcfOptions
@@ -133,16 +133,17 @@ def _pack_models(models: list[ShapeModel], shrink: int,
     The per-tree rejection thresholds are ``casc_thr``, lowered to a model's
     ``rejection`` trace minus ``casc_margin`` where it has one.
     """
+    n_nodes = np.shape(models[0].trees.fids)[-1]  # one depth (scan_pyramid_models groups)
     fc, fr, fq, thrs, hs, rej = [], [], [], [], [], []
     mh = np.array([m.spec.model_ds_pad[0] // shrink for m in models], np.int64)
     mw = np.array([m.spec.model_ds_pad[1] // shrink for m in models], np.int64)
     for m, h_, w_ in zip(models, mh, mw, strict=True):
-        f = np.asarray(m.trees.fids, np.int64).reshape(-1, 3)
+        f = np.asarray(m.trees.fids, np.int64).reshape(-1, n_nodes)
         fc.append(f // (h_ * w_))
         fr.append((f % (h_ * w_)) // w_)
         fq.append(f % w_)
-        thrs.append(np.asarray(m.trees.thrs, np.float32).reshape(-1, 3))
-        hs.append(np.asarray(m.trees.hs, np.float32).reshape(-1, 4))
+        thrs.append(np.asarray(m.trees.thrs, np.float32).reshape(-1, n_nodes))
+        hs.append(np.asarray(m.trees.hs, np.float32).reshape(-1, n_nodes + 1))
         r = np.full(len(f), casc_thr, np.float32)
         if m.rejection is not None:
             trace = np.asarray(m.rejection, np.float32)
@@ -181,9 +182,11 @@ def scan_pyramid_models(
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`scan_pyramid` of several models, all in one pass over each level.
 
-    The trees run breadth first over the windows alive (see
+    Depth-2 trees run breadth first over the windows alive (see
     :func:`workbench.acf._kernels.scan_level_models`); windows and scores equal
-    :func:`~workbench.acf._kernels.scan_level` per model bit for bit.
+    :func:`~workbench.acf._kernels.scan_level` per model bit for bit. Trees of other
+    depths run depth first (:func:`~workbench.acf._kernels.scan_level_models_deep`),
+    models of different depths in one scan per depth.
 
     Parameters
     ----------
@@ -200,12 +203,23 @@ def scan_pyramid_models(
     step = max(1, stride // sh)
     if not models:
         return []
+    depths = [int(np.shape(m.trees.fids)[-1]) for m in models]
+    if len(set(depths)) > 1:  # models of several tree depths: one scan per depth
+        out: list = [None] * len(models)
+        for d in sorted(set(depths)):
+            idx = [k for k, dk in enumerate(depths) if dk == d]
+            for k, r in zip(idx, scan_pyramid_models(pyr, [models[k] for k in idx],
+                                                     stride=stride, casc_thr=casc_thr,
+                                                     casc_margin=casc_margin), strict=True):
+                out[k] = r
+        return out
     fc, fr, fq, thrs, hs, rej, t_start, mh, mw = _packed_models(models, sh, casc_thr, cache,
                                                                 casc_margin)
     found: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in models]
+    scan = scan_level_models if fc.shape[1] == 3 else scan_level_models_deep
     for lev, chns in enumerate(pyr.data):
-        mods, rows, cols, sc = scan_level_models(np.ascontiguousarray(chns, np.float32), fc,
-                                                 fr, fq, thrs, hs, rej, t_start, mh, mw, step)
+        mods, rows, cols, sc = scan(np.ascontiguousarray(chns, np.float32), fc, fr, fq, thrs,
+                                    hs, rej, t_start, mh, mw, step)
         if len(sc) == 0:
             continue
         bounds = np.searchsorted(mods, np.arange(len(models) + 1))

@@ -135,8 +135,11 @@ def load_detector(path: str | Path | None = None) -> Detector:
                                  arrays[f"m{k}_losses"])
             spec = ShapeSpec(m["label"], float(m["aspect"]), tuple(m["model_ds"]),
                              tuple(m["model_ds_pad"]))
-            if trees.fids.ndim != 2 or trees.fids.shape[1] != 3 or trees.hs.shape[1:] != (4,):
-                raise WorkbenchError(f"model {k} arrays have the wrong shape", path=npz_path)
+            if not _complete_trees(trees):
+                raise WorkbenchError(f"model {k} arrays have the wrong shape: fids "
+                                     f"{trees.fids.shape}, thrs {trees.thrs.shape}, hs "
+                                     f"{trees.hs.shape} are not complete trees (T, 2**d - 1) "
+                                     f"and (T, 2**d)", path=npz_path)
             n_feat = n_chns * (spec.model_ds_pad[0] // shrink) * (spec.model_ds_pad[1] // shrink)
             if trees.fids.size and (trees.fids.min() < 0 or trees.fids.max() >= n_feat):
                 raise WorkbenchError(f"model {k} feature indices out of range", path=npz_path)
@@ -190,3 +193,12 @@ def _plain(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return v.tolist()
     return v
+
+
+def _complete_trees(trees: BoostedTrees) -> bool:
+    """Whether the tree arrays are T complete trees: nodes (T, 2**d - 1), leaves (T, 2**d)."""
+    f, t, h = trees.fids, trees.thrs, trees.hs
+    if f.ndim != 2 or t.shape != f.shape or h.ndim != 2 or h.shape != (f.shape[0], f.shape[1] + 1):
+        return False
+    n_nodes = f.shape[1]
+    return n_nodes >= 1 and (n_nodes + 1) & n_nodes == 0

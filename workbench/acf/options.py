@@ -177,7 +177,12 @@ class AcfOptions:
     n_per_neg : int
         Maximum negatives per image per stage (25).
     tree_depth : int
-        Depth of the decision trees (2).
+        Depth of the decision trees (2, the toolbox's ``pTree.maxDepth`` for INRIA;
+        1-6). Deeper trees (the toolbox's Caltech detectors use 4-5 with tens of
+        thousands of negatives) combine more features per weak learner; below the
+        second level a node splits only when it holds 1 % of the weight
+        (``minWeight``). Depth 2 scans with the breadth-first kernel, other depths
+        depth first.
     frac_ftrs : float
         Fraction of features tried at each tree node (1/16, the setting of the
         toolbox's ``acfDemoInria``; 1 = ``binaryTreeTrain``'s default). Regularises
@@ -292,7 +297,7 @@ class AcfOptions:
         _check(self.min_shape_boxes >= 1, "min_shape_boxes must be >= 1",
                self.min_shape_boxes)
         _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
-        _check(self.tree_depth == 2, "tree_depth must be 2 (depth-2 trees)", self.tree_depth)
+        _check(1 <= self.tree_depth <= 6, "tree_depth must be in 1..6", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,
                "n_jitter must be >= 0 and jitter in [0, 0.5)", (self.n_jitter, self.jitter))

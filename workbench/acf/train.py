@@ -561,8 +561,8 @@ def train_detector(
             xp = xp[gen.choice(len(xp), opts.n_pos, replace=False)]
         x_pos.append(xp)
     # ---- stages
-    detector = Detector(classes, [ShapeModel(s, _empty_trees()) for s in specs], opts, prior,
-                        filters=filters)
+    detector = Detector(classes, [ShapeModel(s, _empty_trees(opts.tree_depth)) for s in specs],
+                        opts, prior, filters=filters)
     neg_source = ConcatDatasetIndex(dataset, negatives)
     sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts)]
                        if negatives is not None
@@ -586,8 +586,8 @@ def train_detector(
             if len(x_neg[k]) == 0:  # nothing left to mine: keep the model of the last stage
                 models.append(detector.models[k])
                 continue
-            trees = train_boosted(x_pos[k], x_neg[k], n_weak=n_weak, n_bins=opts.n_bins,
-                                  frac_ftrs=opts.frac_ftrs, rng=gen)
+            trees = train_boosted(x_pos[k], x_neg[k], n_weak=n_weak, depth=opts.tree_depth,
+                                  n_bins=opts.n_bins, frac_ftrs=opts.frac_ftrs, rng=gen)
             models.append(ShapeModel(spec, trees, n_pos=len(x_pos[k]), n_neg=len(x_neg[k])))
         detector = replace(detector, models=models)
         stage_log.append({"stage": stage, "n_weak": n_weak,
@@ -714,9 +714,10 @@ class ConcatDatasetIndex:
         return [(p, i) for p, d in enumerate(self.parts) for i in range(len(d))]
 
 
-def _empty_trees() -> BoostedTrees:
-    return BoostedTrees(np.zeros((0, 3), np.int32), np.zeros((0, 3), np.float32),
-                        np.zeros((0, 4), np.float32), np.zeros(0))
+def _empty_trees(depth: int = 2) -> BoostedTrees:
+    n_nodes = 2 ** depth - 1
+    return BoostedTrees(np.zeros((0, n_nodes), np.int32), np.zeros((0, n_nodes), np.float32),
+                        np.zeros((0, n_nodes + 1), np.float32), np.zeros(0))
 
 
 def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list[_Images],

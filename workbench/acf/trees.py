@@ -1,4 +1,4 @@
-"""Depth-2 decision trees on quantised single-pixel channel features.
+"""Decision trees on quantised single-pixel channel features.
 
 The weak learner of ACF (``binaryTreeTrain``): features are quantised to
 ``n_bins`` levels per feature; each node picks the feature and threshold of
@@ -6,10 +6,15 @@ least weighted Gini impurity from per-feature class histograms; leaves hold
 half the log-ratio of the positive and negative weights, clipped to [-4, 4]
 (real AdaBoost, Friedman, Hastie, Tibshirani 2000).
 
-A tree is stored as three node features ``fids (3,)``, thresholds ``thrs (3,)``
-in raw feature units (``x < thr`` goes left) and four leaves ``hs (4,)``: node 0
-is the root, nodes 1 and 2 its left and right children, leaf ``2 * right0 +
-right_child``.
+A tree of depth ``d`` is stored complete, in heap order: ``2**d - 1`` node
+features ``fids`` and thresholds ``thrs`` in raw feature units (``x < thr`` goes
+left; node ``k`` has children ``2k + 1`` and ``2k + 2``) and ``2**d`` leaves
+``hs``, leaf ``node - (2**d - 1)``. For the default depth 2 that is node 0 the
+root, nodes 1 and 2 its left and right children, leaf ``2 * right0 +
+right_child``. A node that does not split (pure, or under ``min_weight``) has
+threshold ``+inf``: everything goes left and the leaves below repeat its value.
+The toolbox's INRIA detector uses depth 2, its Caltech detectors depth 4-5 with
+more data (``acfDemoCal``).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Quantizer", "fit_quantizer", "train_tree", "tree_leaves"]
+__all__ = ["Quantizer", "fit_quantizer", "train_tree", "tree_depth", "tree_leaves"]
 
 
 @dataclass(frozen=True)
@@ -166,10 +171,12 @@ def train_tree(
     y: np.ndarray,
     quant: Quantizer,
     *,
+    depth: int = 2,
     frac_ftrs: float = 1.0,
     rng: np.random.Generator | None = None,
+    min_weight: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Train one depth-2 tree on weighted samples.
+    """Train one tree of ``depth`` levels of splits on weighted samples.
 
     Parameters
     ----------
@@ -177,22 +184,88 @@ def train_tree(
     w : (n,) float64 ndarray, sample weights (sum 1)
     y : (n,) bool ndarray, True for positives
     quant : Quantizer used to make ``xt``
+    depth : levels of splits (2, ACF's default; 1 = stumps)
     frac_ftrs : fraction of features tried at each node
     rng : Generator for the feature subsets
+    min_weight : a node below the second level splits only when it holds at least
+        this share of the weight (``binaryTreeTrain``'s ``minWeight``), so that deep
+        leaves are not fitted to a handful of samples; the first two levels always
+        split, as depth-2 trees do
 
     Returns
     -------
-    fids : (3,) int32, thrs : (3,) float32, hs : (4,) float32,
-    leaf : (n,) int8 leaf index of each training sample
+    fids : (2**depth - 1,) int32, thrs : (2**depth - 1,) float32,
+    hs : (2**depth,) float32, leaf : (n,) int8 leaf index of each training sample
     """
-    n_f = xt.shape[0]
     rng = rng or np.random.default_rng(0)
+    if depth == 2:
+        return _train_depth2(xt, w, y, quant, frac_ftrs, rng)
+    return _train_deep(xt, w, y, quant, depth, frac_ftrs, rng, min_weight)
+
+
+def _pick_features(n_f: int, frac_ftrs: float, rng: np.random.Generator) -> np.ndarray:
+    """The features a node tries: all, or a sorted random ``frac_ftrs`` of them."""
+    if frac_ftrs >= 1:
+        return np.arange(n_f, dtype=np.int64)
+    k = max(1, int(round(n_f * frac_ftrs)))
+    return np.sort(rng.choice(n_f, k, replace=False)).astype(np.int64)
+
+
+def _leaf_values(leaf: np.ndarray, w: np.ndarray, y: np.ndarray, n_leaves: int) -> np.ndarray:
+    """Real AdaBoost leaf outputs ``0.5 log(w+ / w-)``, clipped to [-4, 4]."""
+    wp = np.bincount(leaf, weights=w * y, minlength=n_leaves)
+    wn = np.bincount(leaf, weights=w * ~y, minlength=n_leaves)
+    eps = 1e-10
+    return np.clip(0.5 * np.log((wp + eps) / (wn + eps)), -4, 4).astype(np.float32)
+
+
+def _train_deep(xt, w, y, quant, depth, frac_ftrs, rng, min_weight):
+    """A complete tree of ``depth`` levels, grown level by level (any depth but 2)."""
+    n_f, n = xt.shape
+    n_nodes = 2 ** depth - 1
+    fids = np.zeros(n_nodes, np.int32)
+    tbin = np.full(n_nodes, quant.n_bins - 1, np.int64)  # bin > tbin goes right: never
+    node = np.zeros(n, np.int64)  # the node each sample is at
+    cols = np.arange(n)
+    for level in range(depth):
+        first = 2 ** level - 1
+        for k in range(first, 2 * first + 1):
+            idx = np.flatnonzero(node == k)
+            wk, pk = w[idx].sum(), (w[idx] * y[idx]).sum()
+            if pk <= 0 or pk >= wk or (level >= 2 and wk < min_weight):
+                continue  # pure or light: no split, everything goes left
+            f_node = _pick_features(n_f, frac_ftrs, rng)
+            hp, hn = _histograms(xt, w, y, idx, f_node, quant.n_bins)
+            j, tbin[k], _ = _split_search(hp, hn)
+            fids[k] = f_node[j]
+        node = 2 * node + 1 + (xt[fids[node], cols] > tbin[node])
+    thrs = np.array([quant.threshold(int(f), int(t)) if t < quant.n_bins - 1 else np.inf
+                     for f, t in zip(fids, tbin, strict=True)], np.float32)
+    leaf = (node - n_nodes).astype(np.int16)
+    return fids, thrs, _leaf_values(leaf, w, y, n_nodes + 1), leaf
+
+
+def tree_depth(fids: np.ndarray) -> int:
+    """Depth of trees stored complete with ``fids (..., 2**d - 1)`` node features.
+
+    Examples
+    --------
+    >>> tree_depth(np.zeros((5, 3))), tree_depth(np.zeros((5, 15)))
+    (2, 4)
+    """
+    n_nodes = int(np.shape(fids)[-1])
+    d = (n_nodes + 1).bit_length() - 1
+    if n_nodes < 1 or 2 ** d - 1 != n_nodes:
+        raise ValueError(f"{n_nodes} nodes is not a complete binary tree (2**d - 1)")
+    return d
+
+
+def _train_depth2(xt, w, y, quant, frac_ftrs, rng):
+    """The depth-2 tree of ACF, with histogram subtraction when all features are tried."""
+    n_f = xt.shape[0]
 
     def pick() -> np.ndarray:
-        if frac_ftrs >= 1:
-            return np.arange(n_f, dtype=np.int64)
-        k = max(1, int(round(n_f * frac_ftrs)))
-        return np.sort(rng.choice(n_f, k, replace=False)).astype(np.int64)
+        return _pick_features(n_f, frac_ftrs, rng)
 
     fids = np.zeros(3, np.int32)
     tbin = np.zeros(3, np.int64)
@@ -220,24 +293,31 @@ def train_tree(
             fids[node] = f_node[j]
     child = np.where(right0, xt[fids[2]] > tbin[2], xt[fids[1]] > tbin[1])
     leaf = (2 * right0 + child).astype(np.int8)
-    wp = np.bincount(leaf, weights=w * y, minlength=4)
-    wn = np.bincount(leaf, weights=w * ~y, minlength=4)
-    eps = 1e-10
-    hs = np.clip(0.5 * np.log((wp + eps) / (wn + eps)), -4, 4).astype(np.float32)
+    hs = _leaf_values(leaf, w, y, 4)
     thrs = np.array([quant.threshold(int(f), int(t)) for f, t in zip(fids, tbin, strict=True)],
                     np.float32)
     return fids, thrs, hs, leaf
 
 
 def tree_leaves(x: np.ndarray, fids: np.ndarray, thrs: np.ndarray) -> np.ndarray:
-    """Leaf index of raw features ``x (n, F)`` in trees ``fids, thrs (T, 3)`` -> (n, T).
+    """Leaf index of raw features ``x (n, F)`` in trees ``fids, thrs (T, 2**d - 1)`` -> (n, T).
 
     Examples
     --------
     >>> tree_leaves(np.array([[0.0, 5.0]]), np.array([[0, 1, 1]]), np.array([[1.0, 2.0, 9.0]]))
     array([[1]])
     """
-    r0 = x[:, fids[:, 0]] >= thrs[:, 0]
-    c1 = x[:, fids[:, 1]] >= thrs[:, 1]
-    c2 = x[:, fids[:, 2]] >= thrs[:, 2]
-    return (2 * r0 + np.where(r0, c2, c1)).astype(np.int64)
+    fids = np.asarray(fids)
+    thrs = np.asarray(thrs)
+    if fids.shape[1] == 3:
+        r0 = x[:, fids[:, 0]] >= thrs[:, 0]
+        c1 = x[:, fids[:, 1]] >= thrs[:, 1]
+        c2 = x[:, fids[:, 2]] >= thrs[:, 2]
+        return (2 * r0 + np.where(r0, c2, c1)).astype(np.int64)
+    n_nodes = fids.shape[1]
+    t = np.arange(fids.shape[0])[None, :]
+    node = np.zeros((len(x), fids.shape[0]), np.int64)
+    for _ in range(tree_depth(fids)):
+        f = fids[t, node]
+        node = 2 * node + 1 + (np.take_along_axis(x, f, axis=1) >= thrs[t, node])
+    return node - n_nodes

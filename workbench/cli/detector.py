@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--filters", default=None, metavar="W,N",
                    help="locally decorrelated channels (LDCF, Nam et al. 2014): N filters of "
                         "W x W cells per channel, e.g. 5,4 (default: none, plain ACF)")
+    t.add_argument("--tree-depth", type=int, default=None, metavar="D",
+                   help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
+                        "setting; its Caltech detectors use 4-5)")
     t.add_argument("--no-box-regression", action="store_true",
                    help="do not fit box regressors (workbench.acf.regression)")
     t.add_argument("--seed", type=int, default=0)
@@ -138,7 +141,8 @@ def run_train(args: argparse.Namespace) -> int:
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
                       photometric=args.photometric,
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
-                      casc_recall=casc_recall, filters=filters)
+                      casc_recall=casc_recall, filters=filters,
+                      tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -157,6 +161,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --casc-recall {casc_recall if casc_recall is not None else 'none'}"
     if filters is not None:
         extra += f" --filters {filters[0]},{filters[1]}"
+    if args.tree_depth is not None:
+        extra += f" --tree-depth {args.tree_depth}"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
