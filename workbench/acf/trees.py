@@ -189,13 +189,15 @@ def train_tree(
     rng : Generator for the feature subsets
     min_weight : a node below the second level splits only when it holds at least
         this share of the weight (``binaryTreeTrain``'s ``minWeight``), so that deep
-        leaves are not fitted to a handful of samples; the first two levels always
-        split, as depth-2 trees do
+        leaves are not fitted to a handful of samples; the first two levels are not
+        limited, as in the depth-2 trees (which split even pure nodes; the other
+        depths leave pure nodes unsplit)
 
     Returns
     -------
     fids : (2**depth - 1,) int32, thrs : (2**depth - 1,) float32,
-    hs : (2**depth,) float32, leaf : (n,) int8 leaf index of each training sample
+    hs : (2**depth,) float32, leaf : (n,) int8 (int16 for other depths than 2) leaf
+    index of each training sample
     """
     rng = rng or np.random.default_rng(0)
     if depth == 2:
