@@ -1,5 +1,6 @@
 """Regression tests of the bugs behind the detector's poor AP (see docs/acf.md, "Fixes")."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -145,3 +146,25 @@ def test_unknown_layout_source_is_an_error(toy_train):
     with pytest.raises(WorkbenchError, match="layouts must be 'recover' or 'annotation'"):
         train_detector(toy_train, classes=["door"], prior="overlay", layouts="gt",
                        progress=False)
+
+
+def test_positive_crops_take_extra_channel_stacks_wider_than_opencv_area_resampling():
+    """OpenCV's INTER_AREA takes at most 4 channels at non-integer factors: a crop of 6
+    extra channels is resampled in groups, each group as one call would do it."""
+    rng = np.random.default_rng(0)
+    extra = rng.random((120, 90, 6)).astype(np.float32)
+    out = train_mod._resize_area(extra, 23, 31)
+    assert out.shape == (31, 23, 6)
+    for k in (0, 4):
+        want = cv2.resize(np.ascontiguousarray(extra[..., k:k + 4]), (23, 31),
+                          interpolation=cv2.INTER_AREA).reshape(31, 23, -1)
+        np.testing.assert_array_equal(out[..., k:k + 4], want)
+    few = extra[..., :3]
+    np.testing.assert_array_equal(train_mod._resize_area(few, 23, 31),
+                                  cv2.resize(few, (23, 31), interpolation=cv2.INTER_AREA))
+    # through the positive crop itself: a box 3x the model window takes the area path
+    spec = ShapeSpec("door", 0.5, (64, 32), (80, 48))
+    img = rng.integers(0, 255, (300, 200, 3), dtype=np.uint8)
+    extra = rng.random((300, 200, 6)).astype(np.float32)
+    chns = train_mod.crop_window(img, (40, 20, 96, 192), spec, extra=extra)
+    assert chns.shape == ((10 + 6) * (80 // 4) * (48 // 4),)  # flattened (C, h, w) cells

@@ -162,8 +162,7 @@ def _crop_channels(image: np.ndarray, box_xywh: Sequence[float], spec: ShapeSpec
         x1, y1 = int(np.ceil(cx + pw / 2)), int(np.ceil(cy + ph / 2))
         crop = _cut(image, x0, y0, x1, y1)
         img = cv2.resize(crop, (out_w, out_h), interpolation=cv2.INTER_AREA)
-        ex = None if extra is None else cv2.resize(_cut(extra, x0, y0, x1, y1), (out_w, out_h),
-                                                   interpolation=cv2.INTER_AREA)
+        ex = None if extra is None else _resize_area(_cut(extra, x0, y0, x1, y1), out_w, out_h)
     else:
         img = cv2.warpAffine(image, m, (out_w, out_h), flags=cv2.INTER_LINEAR,
                              borderMode=cv2.BORDER_REPLICATE)
@@ -288,6 +287,21 @@ def apply_photometric(img: np.ndarray, contrast: float, brightness: float,
     f = ((f - mean) * contrast + mean + brightness * scale / 255.0) * gains.astype(np.float32)
     f = np.clip(f, 0.0, scale)
     return (np.rint(f).astype(np.uint8) if img.dtype == np.uint8 else f.astype(img.dtype))
+
+
+def _resize_area(a: np.ndarray, w: int, h: int) -> np.ndarray:
+    """``cv2.resize(a, (w, h), INTER_AREA)`` for any number of channels.
+
+    OpenCV's area resampling takes at most 4 channels at non-integer factors, so
+    wider stacks of extra channels go in groups of 4 (one call, as before, for 4 or
+    fewer).
+    """
+    if a.ndim == 2 or a.shape[2] <= 4:
+        return cv2.resize(a, (w, h), interpolation=cv2.INTER_AREA)
+    parts = [cv2.resize(np.ascontiguousarray(a[..., k:k + 4]), (w, h),
+                        interpolation=cv2.INTER_AREA).reshape(h, w, -1)
+             for k in range(0, a.shape[2], 4)]
+    return np.concatenate(parts, axis=2)
 
 
 def _cut(image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
