@@ -21,11 +21,12 @@ from workbench.acf.boosting import BoostedTrees
 from workbench.acf.ldcf import check_filters, decorrelate
 from workbench.acf.options import AcfOptions
 from workbench.acf.prior import (
+    N_LINE_CHANNELS,
     N_PRIOR_CHANNELS,
     gate_mask,
     layout_confidences,
     overlay_image,
-    prior_channels,
+    prior_stack,
     recover_confidences,
 )
 from workbench.acf.pyramid import Pyramid, chns_pyramid
@@ -249,8 +250,15 @@ def scan_pyramid_models(
 
 
 def base_channels(options: AcfOptions, prior: str) -> int:
-    """Channels of the pyramid before LDCF: Dollár's ten, plus the prior's in ``prior`` mode."""
-    return options.channels.n_channels + (N_PRIOR_CHANNELS if prior == "prior" else 0)
+    """Channels of the pyramid before LDCF: Dollár's ten, plus the prior's in ``prior`` mode.
+
+    The prior's are the three face confidences and, with ``options.vp_lines``, the
+    three line channels (:func:`workbench.acf.prior.prior_stack`).
+    """
+    if prior != "prior":
+        return options.channels.n_channels
+    return (options.channels.n_channels + N_PRIOR_CHANNELS
+            + (N_LINE_CHANNELS if options.vp_lines else 0))
 
 
 @dataclass
@@ -333,7 +341,7 @@ class Detector:
             conf = layout_confidences(layout, image.shape[:2])
         if self.prior == "overlay":
             return overlay_image(image, conf), None, conf
-        return image, prior_channels(conf), conf
+        return image, prior_stack(image, conf, self.options.vp_lines), conf
 
     def pyramid(self, image: np.ndarray, extra: np.ndarray | None = None) -> Pyramid:
         """The shared channel pyramid of a prepared image (decorrelated with LDCF filters)."""

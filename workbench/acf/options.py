@@ -230,6 +230,15 @@ class AcfOptions:
         In ``prior`` mode, drop windows where the class cannot be
         (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps only the
         confidence channels, to measure what the gating adds.
+    vp_lines : bool
+        In ``prior`` mode, three more channels: the line segments of each vanishing
+        direction (vertical, lateral, depth) drawn 2 px wide
+        (:func:`workbench.acf.prior.line_channels`; Hedau's first step, lines and
+        vanishing points) (False). A door is two vertical lines and a lintel toward a
+        horizontal vanishing point whatever its colour or texture. Real doors, 3-fold,
+        ``prior`` with ``n_jitter`` 12: AP 0.217 -> 0.255 (docs/acf.md, "Seventh
+        session"). Costs one line detection and vanishing-point estimate per image
+        (~0.3-0.8 s).
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -274,6 +283,7 @@ class AcfOptions:
     auto_upsample: bool = True
     gate: bool = True
     filters: tuple[int, int] | None = None
+    vp_lines: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))

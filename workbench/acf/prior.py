@@ -12,6 +12,10 @@ Three modes, one option ``prior``:
     ceiling) as three extra channels aggregated like the others, and windows
     gated to where the class can be: doors with their centre on a wall and their
     bottom near the floor, text plates on walls, nothing of these on the ceiling.
+    With ``AcfOptions.vp_lines`` three more channels hold the line segments of
+    each vanishing direction (vertical, lateral, depth; Hedau's first step):
+    a door's frame is two vertical lines and a lintel toward a horizontal
+    vanishing point, whatever its colour and texture (:func:`line_channels`).
 
 Layouts come as a ``RoomLayout`` of :mod:`workbench.layout` (``.confidences``
 (H, W, 6) in :data:`~workbench.annotation.FACES` order), a
@@ -32,9 +36,13 @@ from workbench.errors import WorkbenchError
 
 __all__ = [
     "N_PRIOR_CHANNELS",
+    "N_LINE_CHANNELS",
     "FACE_COLOURS",
     "layout_confidences",
     "prior_channels",
+    "line_channels",
+    "recover_line_channels",
+    "prior_stack",
     "overlay_image",
     "gate_mask",
     "Gate",
@@ -114,6 +122,102 @@ N_PRIOR_CHANNELS: int = 3
 def prior_channels(conf: np.ndarray) -> np.ndarray:
     """Floor, wall (left + middle + right) and ceiling confidences, (H, W, 3) float32."""
     return np.stack([conf[..., 0], conf[..., 1:4].sum(axis=2), conf[..., 4]], axis=2)
+
+
+#: Channels :func:`line_channels` adds in ``prior`` mode with ``AcfOptions.vp_lines``.
+N_LINE_CHANNELS: int = 3
+
+#: Longest image side (pixels) at which the segments of the line channels are found.
+LINE_SIDE_PX: int = 640
+
+
+def line_channels(segments: np.ndarray, membership: np.ndarray, shape: tuple[int, int], *,
+                  width: int = 2) -> np.ndarray:
+    """Line segments of each vanishing direction drawn into their own channel.
+
+    Parameters
+    ----------
+    segments : (S, 4) ndarray, ``(x0, y0, x1, y1)`` in pixels of an image of ``shape``
+    membership : (S,) int ndarray, vanishing direction of each segment: 0 vertical,
+        1 lateral, 2 depth, -1 none (not drawn)
+    shape : (H, W) of the image
+    width : line width in pixels
+
+    Returns
+    -------
+    (H, W, 3) float32 ndarray, 1 on the segments of that direction, else 0
+
+    Examples
+    --------
+    >>> ch = line_channels(np.array([[2, 1, 2, 8], [0, 5, 9, 5]]), np.array([0, -1]), (10, 10),
+    ...                    width=1)
+    >>> ch[..., 0].sum(), ch[..., 1:].sum()
+    (8.0, 0.0)
+    """
+    import cv2
+
+    h, w = shape
+    out = np.zeros((N_LINE_CHANNELS, h, w), np.float32)
+    for (x0, y0, x1, y1), m in zip(np.asarray(segments, float), np.asarray(membership),
+                                   strict=True):
+        if 0 <= m < N_LINE_CHANNELS:
+            cv2.line(out[int(m)], (int(round(x0)), int(round(y0))),
+                     (int(round(x1)), int(round(y1))), 1.0, int(width))
+    return out.transpose(1, 2, 0)
+
+
+_LINE_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
+
+
+def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndarray:
+    """:func:`line_channels` of an image: its segments and vanishing points, cached per image.
+
+    The segments (:func:`workbench.layout.lines.detect_lines`) and their vanishing
+    directions (:func:`workbench.layout.vanishing.estimate_vanishing_points`) are
+    found with the image's longer side scaled to :data:`LINE_SIDE_PX` (the scale of
+    the layout recovery), then drawn 2 px wide at that scale into the full image.
+    Without vanishing points every channel is 0.
+
+    Returns
+    -------
+    (H, W, 3) float32 ndarray (vertical, lateral, depth)
+    """
+    import cv2
+
+    from workbench.acf import layout_cache
+    from workbench.layout.lines import detect_lines
+    from workbench.layout.vanishing import estimate_vanishing_points
+
+    key = layout_cache.key(image)
+    if key in _LINE_CACHE:
+        _LINE_CACHE.move_to_end(key)
+        return _LINE_CACHE[key]
+    h, w = image.shape[:2]
+    s = min(1.0, LINE_SIDE_PX / max(h, w))
+    small = image if s == 1 else cv2.resize(image, (round(w * s), round(h * s)),
+                                            interpolation=cv2.INTER_AREA)
+    segs = detect_lines(small).segments
+    vps = estimate_vanishing_points(segs, small.shape[:2])
+    membership = vps.membership if vps.found else np.full(len(segs), -1)
+    out = line_channels(np.asarray(segs, float).reshape(-1, 4) / s, membership, (h, w),
+                        width=max(1, round(2 / s)))
+    _LINE_CACHE[key] = out
+    while len(_LINE_CACHE) > cache_size:
+        _LINE_CACHE.popitem(last=False)
+    return out
+
+
+def prior_stack(image: np.ndarray, conf: np.ndarray, vp_lines: bool = False) -> np.ndarray:
+    """The extra channels of ``prior`` mode: :func:`prior_channels`, then the line channels.
+
+    Returns
+    -------
+    (H, W, N_PRIOR_CHANNELS [+ N_LINE_CHANNELS]) float32 ndarray
+    """
+    base = prior_channels(conf)
+    if not vp_lines:
+        return base
+    return np.concatenate([base, recover_line_channels(image)], axis=2)
 
 
 def overlay_image(image: np.ndarray, conf: np.ndarray, *, alpha: float = 0.5) -> np.ndarray:

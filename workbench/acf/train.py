@@ -46,7 +46,7 @@ from workbench.acf.options import PRIOR_MODES, AcfOptions
 from workbench.acf.prior import (
     layout_confidences,
     overlay_image,
-    prior_channels,
+    prior_stack,
     recover_confidences,
 )
 from workbench.acf.pyramid import Pyramid, estimate_lambdas
@@ -345,11 +345,13 @@ class _Images:
     """Prepared training images (mode applied), decoded on demand in two threads."""
 
     def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2,
-                 cache_mb: float = 1024, layouts: str = "recover") -> None:
+                 cache_mb: float = 1024, layouts: str = "recover",
+                 vp_lines: bool = False) -> None:
         self.dataset = dataset
         self.prior = prior
         self.n_jobs = n_jobs
         self.layouts = layouts
+        self.vp_lines = vp_lines
         self.cache: dict[int, np.ndarray] = {}
         self.prepared: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         self.budget = int(cache_mb * 2**20)
@@ -390,7 +392,7 @@ class _Images:
         if self.prior == "overlay":
             out: tuple[np.ndarray, np.ndarray | None] = (overlay_image(img, conf), None)
         else:
-            out = (img, prior_channels(conf).astype(np.float16))
+            out = (img, prior_stack(img, conf, self.vp_lines).astype(np.float16))
         size = out[0].nbytes + (0 if out[1] is None else out[1].nbytes)
         if i in self.cache and size <= self.budget:
             self.prepared[i] = out
@@ -513,7 +515,10 @@ def train_detector(
         # objects under the smallest window are found only on an upsampled octave
         # (the toolbox's nOctUp): without it the recall is capped at 1 - small
         opts = replace(opts, pyramid=replace(opts.pyramid, n_oct_up=1))
-    images = _Images(dataset, prior, n_jobs, layouts=layouts)
+    if opts.vp_lines and prior != "prior":
+        raise WorkbenchError(f"vp_lines adds channels to the prior mode; train with "
+                             f"prior='prior', not {prior!r}")
+    images = _Images(dataset, prior, n_jobs, layouts=layouts, vp_lines=opts.vp_lines)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:
         pick = gen.choice(len(dataset), min(6, len(dataset)), replace=False)
@@ -578,7 +583,8 @@ def train_detector(
     detector = Detector(classes, [ShapeModel(s, _empty_trees(opts.tree_depth)) for s in specs],
                         opts, prior, filters=filters)
     neg_source = ConcatDatasetIndex(dataset, negatives)
-    sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts)]
+    sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts,
+                                   vp_lines=opts.vp_lines)]
                        if negatives is not None
                        else [])
     x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in
@@ -712,7 +718,8 @@ def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0
     if not with_pos:
         raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit the "
                              f"cascade on", path=dataset.name)
-    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts)
+    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
+                     vp_lines=detector.options.vp_lines)
     out = fit_rejection_traces(detector, images, gts, with_pos, recall=recall, rng=rng)
     out.metadata["rejection"]["data"] = dataset.name
     return replace(out, options=replace(out.options, casc_recall=recall))

@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--filters", default=None, metavar="W,N",
                    help="locally decorrelated channels (LDCF, Nam et al. 2014): N filters of "
                         "W x W cells per channel, e.g. 5,4 (default: none, plain ACF)")
+    t.add_argument("--vp-lines", action="store_true",
+                   help="with --prior prior: three more channels, the line segments of each "
+                        "vanishing direction (docs/acf.md; real doors 0.217 -> 0.255)")
     t.add_argument("--tree-depth", type=int, default=None, metavar="D",
                    help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
                         "setting; its Caltech detectors use 4-5)")
@@ -142,7 +145,8 @@ def run_train(args: argparse.Namespace) -> int:
                       photometric=args.photometric,
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
                       casc_recall=casc_recall, filters=filters,
-                      tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth)
+                      tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth,
+                      vp_lines=args.vp_lines)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -163,6 +167,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --filters {filters[0]},{filters[1]}"
     if args.tree_depth is not None:
         extra += f" --tree-depth {args.tree_depth}"
+    if args.vp_lines:
+        extra += " --vp-lines"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
