@@ -238,7 +238,8 @@ class AcfOptions:
         horizontal vanishing point whatever its colour or texture. Real doors, 3-fold,
         ``prior`` with ``n_jitter`` 12: AP 0.217 -> 0.255 (docs/acf.md, "Seventh
         session"). Costs one line detection and vanishing-point estimate per image
-        (~0.3-0.8 s).
+        (~0.3-0.8 s). The other modes ignore it (a ``raw`` or ``overlay`` model is
+        saved with False), so one set of options serves every mode of a reproduction.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -307,6 +308,8 @@ class AcfOptions:
         _check(self.min_shape_boxes >= 1, "min_shape_boxes must be >= 1",
                self.min_shape_boxes)
         _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
+        _check(isinstance(self.vp_lines, bool), "vp_lines must be true or false",
+               self.vp_lines)
         _check(1 <= self.tree_depth <= 6, "tree_depth must be in 1..6", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,

@@ -515,9 +515,8 @@ def train_detector(
         # objects under the smallest window are found only on an upsampled octave
         # (the toolbox's nOctUp): without it the recall is capped at 1 - small
         opts = replace(opts, pyramid=replace(opts.pyramid, n_oct_up=1))
-    if opts.vp_lines and prior != "prior":
-        raise WorkbenchError(f"vp_lines adds channels to the prior mode; train with "
-                             f"prior='prior', not {prior!r}")
+    if opts.vp_lines and prior != "prior":  # line channels are part of the prior mode
+        opts = replace(opts, vp_lines=False)
     images = _Images(dataset, prior, n_jobs, layouts=layouts, vp_lines=opts.vp_lines)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:

@@ -1,0 +1,102 @@
+"""The line channels of ``prior`` mode (``AcfOptions.vp_lines``): segments per direction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from workbench.acf import AcfOptions, load_detector, train_detector
+from workbench.acf.detect import base_channels
+from workbench.acf.prior import (
+    N_LINE_CHANNELS,
+    N_PRIOR_CHANNELS,
+    line_channels,
+    prior_stack,
+    recover_line_channels,
+)
+from workbench.acf.toy import toy_dataset
+from workbench.annotation import Annotation, LayoutAnnotation
+from workbench.datasets import load
+from workbench.datasets.base import ListDataset
+from workbench.errors import WorkbenchError
+
+FAST = AcfOptions(n_weak=(8, 32), n_neg=400, n_acc_neg=800, n_jitter=1, vp_lines=True)
+
+
+def test_each_segment_is_drawn_into_the_channel_of_its_vanishing_direction():
+    segs = np.array([[5, 2, 5, 30], [2, 10, 30, 12], [3, 3, 20, 25], [0, 35, 39, 35]])
+    ch = line_channels(segs, np.array([0, 1, 2, -1]), (40, 40), width=1)
+    assert ch.shape == (40, 40, N_LINE_CHANNELS) and ch.dtype == np.float32
+    assert set(np.unique(ch)) == {0.0, 1.0}
+    assert ch[2:31, 5, 0].all() and ch[..., 0].sum() == 29  # the vertical segment only
+    assert ch[10:13, 2:31, 1].sum() >= 28 and ch[..., 1][:, :2].sum() == 0
+    assert ch[3, 3, 2] == 1 and ch[25, 20, 2] == 1
+    assert ch[35].sum() == 0  # a segment of no vanishing direction is not drawn
+    wide = line_channels(segs[:1], np.array([0]), (40, 40), width=3)
+    assert wide[..., 0].sum() > 2.5 * ch[..., 0].sum()
+
+
+def test_a_rendered_corridor_has_vertical_and_horizontal_line_channels():
+    img = load("synth:doors?n=1&seed=3&width=320&height=240")[0].image
+    ch = recover_line_channels(img)
+    assert ch.shape == img.shape[:2] + (N_LINE_CHANNELS,)
+    assert ch[..., 0].mean() > 0.005  # door frames, wall corners
+    assert ch[..., 1:].sum() > 0
+    assert recover_line_channels(img) is ch  # cached per image
+
+
+def test_an_image_without_lines_has_empty_line_channels():
+    flat = np.full((120, 160, 3), 128, np.uint8)
+    assert not recover_line_channels(flat).any()
+
+
+def test_prior_stack_appends_the_line_channels_after_the_face_confidences():
+    img = load("synth:doors?n=1&seed=3&width=320&height=240")[0].image
+    conf = np.zeros(img.shape[:2] + (6,), np.float32)
+    conf[..., 2] = 1.0
+    base = prior_stack(img, conf)
+    both = prior_stack(img, conf, vp_lines=True)
+    assert base.shape[2] == N_PRIOR_CHANNELS
+    assert both.shape[2] == N_PRIOR_CHANNELS + N_LINE_CHANNELS
+    np.testing.assert_array_equal(both[..., :N_PRIOR_CHANNELS], base)
+    np.testing.assert_array_equal(both[..., N_PRIOR_CHANNELS:], recover_line_channels(img))
+    assert base_channels(FAST, "prior") == 16 and base_channels(FAST, "raw") == 10
+
+
+def _with_layouts(n: int, rng: int) -> ListDataset:
+    ds = toy_dataset(n, classes=("door",), rng=rng)
+    anns = []
+    for a in ds.annotations():
+        lm = np.full((a.height, a.width), 3, np.uint8)
+        lm[: a.height // 10] = 5
+        anns.append(Annotation(a.file_name, a.width, a.height, a.boxes,
+                               layout=LayoutAnnotation(label_map=lm)))
+    return ListDataset(anns, [ds.image(i) for i in range(len(ds))], name="with-layout")
+
+
+def test_a_prior_detector_with_line_channels_trains_detects_and_round_trips(tmp_path):
+    lds = _with_layouts(24, 4)
+    det = train_detector(lds, classes=["door"], options=FAST, prior="prior", progress=False,
+                         layouts="annotation")
+    img, layout = lds.image(0), lds.annotation(0).layout
+    prepared, extra, _ = det.prepare(img, layout)
+    assert extra.shape[2] == 6
+    assert det.pyramid(prepared, extra).data[0].shape[0] == 16
+    cells = np.prod(np.array(det.models[0].spec.model_ds_pad) // 4)
+    assert det.models[0].trees.fids.max() < 16 * cells
+    again = load_detector(det.save(tmp_path / "lines"))
+    assert again.options.vp_lines
+    assert ([(b.xywh, b.score) for b in det.detect(img, layout=layout)]
+            == [(b.xywh, b.score) for b in again.detect(img, layout=layout)])
+
+
+def test_the_raw_mode_ignores_line_channels_and_saves_that():
+    det = train_detector(toy_dataset(12, classes=("door",), rng=0), classes=["door"],
+                         options=FAST, prior="raw", progress=False)
+    assert not det.options.vp_lines
+    assert base_channels(det.options, "raw") == 10
+
+
+def test_vp_lines_must_be_a_boolean():
+    with pytest.raises(WorkbenchError, match="vp_lines must be true or false"):
+        AcfOptions(vp_lines=1)
