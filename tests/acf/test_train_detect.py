@@ -130,17 +130,8 @@ def test_unknown_prior_mode_is_an_error(toy_train):
         train_detector(toy_train, classes=["door"], prior="layout", progress=False)
 
 
-def test_prior_mode_uses_the_layout_channels_and_gating():
-    ds = toy_dataset(24, classes=("door",), rng=4)
-    from workbench.annotation import LayoutAnnotation
-
-    anns = []
-    for a in ds.annotations():
-        lm = np.full((a.height, a.width), 3, np.uint8)
-        lm[: a.height // 10] = 5
-        anns.append(Annotation(a.file_name, a.width, a.height, a.boxes,
-                               layout=LayoutAnnotation(label_map=lm)))
-    lds = ListDataset(anns, [ds.image(i) for i in range(len(ds))], name="with-layout")
+def test_prior_mode_uses_the_layout_channels_and_gating(toy_with_layouts):
+    lds = toy_with_layouts
     det = train_detector(lds, classes=["door"], options=FAST, prior="prior", progress=False,
                          layouts="annotation")
     assert det.prior == "prior"
@@ -149,7 +140,7 @@ def test_prior_mode_uses_the_layout_channels_and_gating():
     img = lds.image(0)
     all_ceiling = np.full(img.shape[:2], 5, np.uint8)
     assert det.detect(img, layout=all_ceiling) == []  # no door on a ceiling
-    assert isinstance(det.detect(img, layout=anns[0].layout), list)
+    assert isinstance(det.detect(img, layout=lds.annotation(0).layout), list)
 
 
 def test_matlab_options_map_to_stages():

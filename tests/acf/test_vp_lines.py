@@ -15,9 +15,7 @@ from workbench.acf.prior import (
     recover_line_channels,
 )
 from workbench.acf.toy import toy_dataset
-from workbench.annotation import Annotation, LayoutAnnotation
 from workbench.datasets import load
-from workbench.datasets.base import ListDataset
 from workbench.errors import WorkbenchError
 
 FAST = AcfOptions(n_weak=(8, 32), n_neg=400, n_acc_neg=800, n_jitter=1, vp_lines=True)
@@ -63,19 +61,9 @@ def test_prior_stack_appends_the_line_channels_after_the_face_confidences():
     assert base_channels(FAST, "prior") == 16 and base_channels(FAST, "raw") == 10
 
 
-def _with_layouts(n: int, rng: int) -> ListDataset:
-    ds = toy_dataset(n, classes=("door",), rng=rng)
-    anns = []
-    for a in ds.annotations():
-        lm = np.full((a.height, a.width), 3, np.uint8)
-        lm[: a.height // 10] = 5
-        anns.append(Annotation(a.file_name, a.width, a.height, a.boxes,
-                               layout=LayoutAnnotation(label_map=lm)))
-    return ListDataset(anns, [ds.image(i) for i in range(len(ds))], name="with-layout")
-
-
-def test_a_prior_detector_with_line_channels_trains_detects_and_round_trips(tmp_path):
-    lds = _with_layouts(24, 4)
+def test_a_prior_detector_with_line_channels_trains_detects_and_round_trips(toy_with_layouts,
+                                                                            tmp_path):
+    lds = toy_with_layouts
     det = train_detector(lds, classes=["door"], options=FAST, prior="prior", progress=False,
                          layouts="annotation")
     img, layout = lds.image(0), lds.annotation(0).layout

@@ -96,6 +96,25 @@ def _tree_params(thrs, hs, t):  # pragma: no cover - compiled
     return thrs[t, 0], thrs[t, 1], thrs[t, 2], hs[t, 0], hs[t, 1], hs[t, 2], hs[t, 3]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _n_windows(h, w, mh, mw, step):  # pragma: no cover - compiled
+    """Windows of all models (sizes ``mh, mw`` in cells) on an (h, w) level at ``step``."""
+    n = 0
+    for m in range(mh.shape[0]):
+        n_r = (h - mh[m]) // step + 1
+        n_c = (w - mw[m]) // step + 1
+        if n_r > 0 and n_c > 0:
+            n += n_r * n_c
+    return n
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _window_lists(n):  # pragma: no cover - compiled
+    """Room for ``n`` windows' model, row, column (int64) and score (float32)."""
+    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
+            np.empty(n, np.float32))
+
+
 @njit(cache=True, nogil=True)
 def scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw, step,
                       n_dense=2):  # pragma: no cover - compiled
@@ -140,16 +159,8 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw, step,
     hw = h * w
     flat = chns.reshape(-1)
     n_m = t_start.shape[0] - 1
-    n_max = 0
-    for m in range(n_m):
-        n_r = (h - mh[m]) // step + 1
-        n_c = (w - mw[m]) // step + 1
-        if n_r > 0 and n_c > 0:
-            n_max += n_r * n_c
-    mods = np.empty(n_max, np.int64)
-    rows = np.empty(n_max, np.int64)
-    cols = np.empty(n_max, np.int64)
-    scores = np.empty(n_max, np.float32)
+    n_max = _n_windows(h, w, mh, mw, step)
+    mods, rows, cols, scores = _window_lists(n_max)
     base = np.empty(n_max, np.uint64)
     score = np.empty(n_max, np.float32)
     vals = np.empty(n_max, np.float32)
@@ -258,16 +269,8 @@ def scan_level_models_deep(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw,
         for k in range(n_nodes):
             offs[t, k] = fc[t, k] * hw + fr[t, k] * w + fq[t, k]
     n_m = t_start.shape[0] - 1
-    n_max = 0
-    for m in range(n_m):
-        n_r = (h - mh[m]) // step + 1
-        n_c = (w - mw[m]) // step + 1
-        if n_r > 0 and n_c > 0:
-            n_max += n_r * n_c
-    mods = np.empty(n_max, np.int64)
-    rows = np.empty(n_max, np.int64)
-    cols = np.empty(n_max, np.int64)
-    scores = np.empty(n_max, np.float32)
+    n_max = _n_windows(h, w, mh, mw, step)
+    mods, rows, cols, scores = _window_lists(n_max)
     n_out = 0
     for m in range(n_m):
         n_r = (h - mh[m]) // step + 1
