@@ -236,10 +236,11 @@ class AcfOptions:
         (:func:`workbench.acf.prior.line_channels`; Hedau's first step, lines and
         vanishing points) (False). A door is two vertical lines and a lintel toward a
         horizontal vanishing point whatever its colour or texture. Real doors, 3-fold,
-        ``prior`` with ``n_jitter`` 12: AP 0.217 -> 0.255 (docs/acf.md, "Seventh
-        session"). Costs one line detection and vanishing-point estimate per image
-        (~0.3-0.8 s). The other modes ignore it (a ``raw`` or ``overlay`` model is
-        saved with False), so one set of options serves every mode of a reproduction.
+        ``prior``: AP 0.203 -> 0.258, with ``n_jitter`` 12 0.217 -> 0.278, every fold
+        up (docs/acf.md, "Seventh session"). Costs one line detection and
+        vanishing-point estimate per image (~0.3-0.8 s). The other modes ignore it
+        (a ``raw`` or ``overlay`` model is saved with False), so one set of options
+        serves every mode of a reproduction.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,

@@ -151,7 +151,7 @@ def line_channels(segments: np.ndarray, membership: np.ndarray, shape: tuple[int
     --------
     >>> ch = line_channels(np.array([[2, 1, 2, 8], [0, 5, 9, 5]]), np.array([0, -1]), (10, 10),
     ...                    width=1)
-    >>> ch[..., 0].sum(), ch[..., 1:].sum()
+    >>> float(ch[..., 0].sum()), float(ch[..., 1:].sum())
     (8.0, 0.0)
     """
     import cv2

@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "W x W cells per channel, e.g. 5,4 (default: none, plain ACF)")
     t.add_argument("--vp-lines", action="store_true",
                    help="with --prior prior: three more channels, the line segments of each "
-                        "vanishing direction (docs/acf.md; real doors 0.217 -> 0.255)")
+                        "vanishing direction (docs/acf.md; real doors 0.203 -> 0.258)")
     t.add_argument("--tree-depth", type=int, default=None, metavar="D",
                    help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
                         "setting; its Caltech detectors use 4-5)")
