@@ -101,11 +101,16 @@ def _n_windows(h, w, mh, mw, step):  # pragma: no cover - compiled
     """Windows of all models (sizes ``mh, mw`` in cells) on an (h, w) level at ``step``."""
     n = 0
     for m in range(mh.shape[0]):
-        n_r = (h - mh[m]) // step + 1
-        n_c = (w - mw[m]) // step + 1
+        n_r, n_c = _grid(h, w, mh[m], mw[m], step)
         if n_r > 0 and n_c > 0:
             n += n_r * n_c
     return n
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _grid(h, w, mh, mw, step):  # pragma: no cover - compiled
+    """Rows and columns of windows of ``mh x mw`` cells on an (h, w) level at ``step``."""
+    return (h - mh) // step + 1, (w - mw) // step + 1
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -168,8 +173,7 @@ def scan_level_models(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw, step,
     arow = np.empty(w, np.uint8)
     n_out = 0
     for m in range(n_m):
-        n_r = (h - mh[m]) // step + 1
-        n_c = (w - mw[m]) // step + 1
+        n_r, n_c = _grid(h, w, mh[m], mw[m], step)
         if n_r <= 0 or n_c <= 0:
             continue
         t_a = t_start[m]
@@ -273,8 +277,7 @@ def scan_level_models_deep(chns, fc, fr, fq, thrs, hs, rej, t_start, mh, mw,
     mods, rows, cols, scores = _window_lists(n_max)
     n_out = 0
     for m in range(n_m):
-        n_r = (h - mh[m]) // step + 1
-        n_c = (w - mw[m]) // step + 1
+        n_r, n_c = _grid(h, w, mh[m], mw[m], step)
         if n_r <= 0 or n_c <= 0:
             continue
         for i in range(n_r):

@@ -25,6 +25,7 @@ from workbench.acf.ldcf import check_filters
 from workbench.acf.options import PRIOR_MODES, options_from_dict
 from workbench.acf.regression import BoxRegressor
 from workbench.acf.shapes import ShapeSpec
+from workbench.acf.trees import tree_depth
 from workbench.errors import WorkbenchError
 from workbench.fileio import atomic_write_bytes, atomic_write_text
 
@@ -200,5 +201,8 @@ def _complete_trees(trees: BoostedTrees) -> bool:
     f, t, h = trees.fids, trees.thrs, trees.hs
     if f.ndim != 2 or t.shape != f.shape or h.ndim != 2 or h.shape != (f.shape[0], f.shape[1] + 1):
         return False
-    n_nodes = f.shape[1]
-    return n_nodes >= 1 and (n_nodes + 1) & n_nodes == 0
+    try:
+        tree_depth(f)
+    except ValueError:
+        return False
+    return True
