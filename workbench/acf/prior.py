@@ -169,6 +169,21 @@ def line_channels(segments: np.ndarray, membership: np.ndarray, shape: tuple[int
 _LINE_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
 
 
+def _recall(cache: OrderedDict, key: str) -> np.ndarray | None:
+    """The entry of ``key`` in a per-image memory cache (now the most recent), or None."""
+    if key not in cache:
+        return None
+    cache.move_to_end(key)
+    return cache[key]
+
+
+def _remember(cache: OrderedDict, key: str, value: np.ndarray, size: int) -> None:
+    """Keep ``value`` under ``key``, dropping the least recent entries beyond ``size``."""
+    cache[key] = value
+    while len(cache) > size:
+        cache.popitem(last=False)
+
+
 def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndarray:
     """:func:`line_channels` of an image: its segments and vanishing points, cached per image.
 
@@ -189,9 +204,9 @@ def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndar
     from workbench.layout.vanishing import estimate_vanishing_points
 
     key = layout_cache.key(image)
-    if key in _LINE_CACHE:
-        _LINE_CACHE.move_to_end(key)
-        return _LINE_CACHE[key]
+    hit = _recall(_LINE_CACHE, key)
+    if hit is not None:
+        return hit
     h, w = image.shape[:2]
     s = min(1.0, LINE_SIDE_PX / max(h, w))
     small = image if s == 1 else cv2.resize(image, (round(w * s), round(h * s)),
@@ -201,9 +216,7 @@ def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndar
     membership = vps.membership if vps.found else np.full(len(segs), -1)
     out = line_channels(np.asarray(segs, float).reshape(-1, 4) / s, membership, (h, w),
                         width=max(1, round(2 / s)))
-    _LINE_CACHE[key] = out
-    while len(_LINE_CACHE) > cache_size:
-        _LINE_CACHE.popitem(last=False)
+    _remember(_LINE_CACHE, key, out, cache_size)
     return out
 
 
@@ -367,9 +380,9 @@ def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarra
     from workbench.acf import layout_cache
 
     key = layout_cache.key(image)
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
+    hit = _recall(_CACHE, key)
+    if hit is not None:
+        return hit
     stored = layout_cache.load(key)
     if stored is not None and stored.shape[:2] == image.shape[:2]:
         conf = stored.astype(np.float32)
@@ -383,7 +396,5 @@ def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarra
         layout_cache.save(key, conf16)
         # float16 always, so results do not depend on whether the disk cache is on
         conf = conf16.astype(np.float32)
-    _CACHE[key] = conf
-    while len(_CACHE) > cache_size:
-        _CACHE.popitem(last=False)
+    _remember(_CACHE, key, conf, cache_size)
     return conf
