@@ -5,10 +5,13 @@ Trains one detector per fold (the reproduction's shuffled k-fold split,
 average: VOC AP, LAMR, maximum recall at IoU 0.5 and the training time. Options
 are :class:`workbench.acf.AcfOptions` fields as JSON, so a change can be measured
 against the defaults on the same folds, in the same run. ``--extra SPEC`` adds a
-data set (e.g. rendered doors) to every training fold.
+data set (e.g. rendered doors) to every training fold. Several ``--spec`` are
+split into folds together; with their ``classes=`` each image labels only its own
+set's classes (:attr:`workbench.annotation.Annotation.labelled`).
 
 Usage: ``python benchmarks/bench_acf_real.py
-[--spec "yolo:../shared/data/doordetect?classes=door&strict=0"] [--classes door]
+[--spec "yolo:../shared/data/doordetect?classes=door&strict=0" [--spec SPEC ...]]
+[--classes door]
 [--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC] [--save-models DIR]``
 """
 
@@ -35,7 +38,10 @@ DATA = Path(os.environ.get("SCENE_WORKBENCH_DATA")
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spec", default=f"yolo:{DATA}/doordetect?classes=door&strict=0")
+    ap.add_argument("--spec", action="append", default=None,
+                    help="data set (repeatable: the folds split the sets' images together, "
+                         "e.g. doors and exit signs for a two-class detector; default: "
+                         "the DoorDetect doors)")
     ap.add_argument("--classes", default="door")
     ap.add_argument("--folds", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
@@ -47,10 +53,12 @@ def main() -> None:
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     classes = args.classes.split(",")
-    ds = load(args.spec)
+    specs = args.spec or [f"yolo:{DATA}/doordetect?classes=door&strict=0"]
+    ds = concat([load(s) for s in specs])
     extra = load(args.extra) if args.extra else None
     options = acf_options(json.loads(args.acf))
-    print(f"{args.spec}  prior={args.prior}  acf={args.acf}  extra={args.extra}", flush=True)
+    print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
+          flush=True)
     aps = {c: [] for c in classes}
     for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])

@@ -193,6 +193,13 @@ class Annotation:
         Scene labels (``corridor``, ``room``, ...).
     extra : dict
         Fields from other tools that we keep but do not interpret.
+    labelled : list of str or None
+        The classes whose every instance in the image is boxed. None (default): the
+        image is labelled exhaustively, for every class. A data set loaded with
+        ``classes=door`` labels doors only: a door-photo set says nothing about the
+        exit signs in its pictures, so its images are no negatives for ``sign`` in
+        training and no false positives for ``sign`` in evaluation (LVIS's
+        ``not_exhaustive_category_ids`` serve the same purpose).
     """
 
     file_name: str
@@ -202,6 +209,11 @@ class Annotation:
     layout: LayoutAnnotation | None = None
     tags: list[str] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
+    labelled: list[str] | None = None
+
+    def labels(self, label: str) -> bool:
+        """Whether every instance of class ``label`` in the image is boxed."""
+        return self.labelled is None or label in self.labelled
 
     def boxes_of(self, label: str) -> list[Box]:
         """The boxes of one class."""

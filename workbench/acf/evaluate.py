@@ -9,12 +9,13 @@ from typing import Any
 import numpy as np
 
 from workbench.acf.detect import Detector
-from workbench.annotation import Box
+from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 
 __all__ = ["detect_dataset", "evaluate_detector", "cross_validate", "cross_validate_detections",
            "CrossValidation", "redetect", "without_regression", "evaluation_boxes",
+           "annotation_truth",
            "MIN_EVAL_PX", "MIN_EVAL_VISIBLE"]
 
 #: Ground-truth boxes with a side under this many pixels are ignore regions.
@@ -50,6 +51,29 @@ def evaluation_boxes(boxes: Sequence[Box], classes: Sequence[str], *,
         bad = b.ignore or min(b.w, b.h) < min_px or b.visible_fraction < min_visible
         out.append(Box(b.x, b.y, b.w, b.h, b.label, partial=b.partial,
                        visible_fraction=b.visible_fraction, ignore=bool(bad)))
+    return out
+
+
+def annotation_truth(annotation: Annotation, classes: Sequence[str], *,
+                     min_px: float = MIN_EVAL_PX) -> list[Box]:
+    """:func:`evaluation_boxes` of an annotation, and its classes it does not label.
+
+    A class the image does not label (:attr:`Annotation.labelled`) becomes one
+    ignore region over the whole image, marked ``extra["unlabelled"]``: its
+    detections there are neither true nor false positives (an ignore region
+    absorbs every detection inside it), and the image does not count for that
+    class's false positives per image
+    (:func:`workbench.metrics.boxes.evaluate_class`).
+
+    Examples
+    --------
+    >>> ann = Annotation("a.png", 64, 48, [Box(0, 0, 10, 20, "door")], labelled=["door"])
+    >>> [(b.label, b.ignore, b.w) for b in annotation_truth(ann, ["door", "sign"])]
+    [('door', False, 10.0), ('sign', True, 64.0)]
+    """
+    out = evaluation_boxes(annotation.boxes, classes, min_px=min_px)
+    out += [Box(0, 0, annotation.width, annotation.height, c, ignore=True,
+                extra={"unlabelled": True}) for c in classes if not annotation.labels(c)]
     return out
 
 
@@ -92,7 +116,7 @@ def evaluate_detector(detector: Detector, dataset: Dataset, *, iou: float = 0.5,
 
     classes = list(classes or detector.classes)
     preds = detect_dataset(detector, dataset, use_layout=use_layout, progress=progress)
-    gts = [evaluation_boxes(ann.boxes, classes, min_px=detector.options.min_box_px)
+    gts = [annotation_truth(ann, classes, min_px=detector.options.min_box_px)
            for ann in dataset.annotations()]
     return evaluate_detections(preds, gts, iou=iou, classes=classes)
 
@@ -171,7 +195,7 @@ def cross_validate_detections(dataset: Dataset, *, classes: Sequence[str], k: in
         for i, p in zip(folds[f], detect_dataset(det, dataset.subset(folds[f].tolist())),
                         strict=True):
             preds[int(i)] = p
-    gts = [evaluation_boxes(a.boxes, classes) for a in dataset.annotations()]
+    gts = [annotation_truth(a, classes) for a in dataset.annotations()]
     return CrossValidation(preds, gts, detectors, folds, list(classes))
 
 

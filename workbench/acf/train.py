@@ -65,6 +65,7 @@ class _Gt:
 
     pos: dict[str, np.ndarray]  # label -> (n, 4) xywh used as positives
     avoid: dict[str, np.ndarray]  # label -> (m, 4) xywh never sampled as negatives
+    unlabelled: frozenset[str] = frozenset()  # classes the image does not label: no negatives
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -337,7 +338,8 @@ def _collect_boxes(
                 continue
             pos[b.label].append(b.xywh)
         gts.append(_Gt({c: np.array(v, float).reshape(-1, 4) for c, v in pos.items()},
-                       {c: np.array(v, float).reshape(-1, 4) for c, v in avoid.items()}))
+                       {c: np.array(v, float).reshape(-1, 4) for c, v in avoid.items()},
+                       frozenset(c for c in classes if not ann.labels(c))))
     return gts, {"small": n_small}
 
 
@@ -440,7 +442,9 @@ def train_detector(
     ----------
     dataset : Dataset
         Training images with boxes; boxes of other classes are ignored (their
-        windows may be negatives), ``ignore`` boxes are never negatives.
+        windows may be negatives), ``ignore`` boxes are never negatives. An image
+        whose annotation does not label a class (:attr:`Annotation.labelled`, set
+        by ``classes=`` in a spec) gives that class no negatives.
     classes : sequence of str
         Class names to detect, e.g. ``("door", "text", "sign")``.
     options : AcfOptions
@@ -763,6 +767,10 @@ def _sample_negatives(detector: Detector, source: ConcatDatasetIndex, sets: list
         r = np.random.default_rng(seeds[j])
         out = []
         for _k, m in enumerate(detector.models):
+            if part == 0 and m.spec.label in gts[i].unlabelled:
+                # its objects are not boxed here (Annotation.labelled): any window may be one
+                out.append(np.zeros((0, 0), np.float32))
+                continue
             avoid = gts[i].avoid[m.spec.label] if part == 0 else np.zeros((0, 4))
             if stage == 0:
                 b, where = _random_windows(pyr, m.spec, pyr.shrink, per_image * 4, r)

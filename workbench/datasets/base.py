@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from workbench.annotation import Annotation, Sample
 from workbench.errors import WorkbenchError
 
-__all__ = ["Dataset", "ListDataset", "concat"]
+__all__ = ["Dataset", "ListDataset", "concat", "labelling_only"]
 
 
 class Dataset(Sequence[Sample]):
@@ -157,3 +157,61 @@ def concat(datasets: Sequence[Dataset]) -> Dataset:
     anns = [datasets[k].annotation(i) for k, i in index]
     return ListDataset(anns, lambda j: datasets[index[j][0]].image(index[j][1]),
                        name="+".join(ds.name for ds in datasets))
+
+
+@dataclass
+class _Labelling(Dataset):
+    parent: Dataset
+    labelled: list[str]
+    mapping: dict[str, str] | None  # source label -> class; None: boxes kept as they are
+
+    def __post_init__(self) -> None:
+        self.name = self.parent.name
+
+    def __len__(self) -> int:
+        return len(self.parent)
+
+    def annotation(self, index: int) -> Annotation:
+        ann = self.parent.annotation(index)
+        boxes = ann.boxes if self.mapping is None else [
+            replace(b, label=self.mapping[b.label]) for b in ann.boxes if b.label in self.mapping]
+        return replace(ann, boxes=boxes, labelled=list(self.labelled))
+
+    def image(self, index: int) -> np.ndarray:
+        return self.parent.image(index)
+
+    def extras(self, index: int) -> dict[str, np.ndarray]:
+        return self.parent.extras(index)
+
+
+def labelling_only(dataset: Dataset, classes: Sequence[str] | dict[str, str], *,
+                   filter_boxes: bool = False) -> Dataset:
+    """The data set with its annotations marked as labelling only ``classes``.
+
+    What ``classes=`` in a spec means: the set's images are exhaustively labelled
+    for those classes and for no other (:attr:`Annotation.labelled`), so training
+    takes no negatives of other classes from them and evaluation counts no false
+    positives of other classes in them.
+
+    Parameters
+    ----------
+    dataset : Dataset
+    classes : list of class names, or a mapping ``source label -> class`` (the
+        classes are its values)
+    filter_boxes : bool
+        Also keep only the boxes of ``classes`` (renamed by the mapping), for
+        loaders that do not filter themselves.
+
+    Examples
+    --------
+    >>> from workbench.annotation import Box
+    >>> a = Annotation("a.png", 9, 9, [Box(0, 0, 4, 4, "Exit_sign"), Box(5, 5, 4, 4, "door")])
+    >>> ds = labelling_only(ListDataset([a], [np.zeros((9, 9, 3), np.uint8)]),
+    ...                     {"Exit_sign": "sign"}, filter_boxes=True)
+    >>> ann = ds.annotation(0)
+    >>> [b.label for b in ann.boxes], ann.labelled, ann.labels("door")
+    (['sign'], ['sign'], False)
+    """
+    mapping = dict(classes) if isinstance(classes, dict) else {c: c for c in classes}
+    labelled = sorted(set(mapping.values()))
+    return _Labelling(dataset, labelled, mapping if filter_boxes else None)

@@ -20,6 +20,13 @@ Options every labelled box format takes:
     Comma-separated class names to keep (``classes=door``), or ``FROM:TO`` pairs
     that also rename (``classes=Exit_sign:sign``; ``classes=door,cabinet+door:door``
     merges DoorDetect's cabinet doors into ``door``; ``+`` or ``%20`` is a space).
+    It also says that the set labels those classes and no other
+    (:attr:`~workbench.annotation.Annotation.labelled`): a detector trained on
+    ``yolo:doors?classes=door`` and ``csv:signs.csv?classes=Exit_sign:sign`` takes
+    no door negatives from the sign photos (their doors are not boxed) and no sign
+    negatives from the door photos, and evaluation counts no false positives of a
+    class in images that do not label it. Synthetic presets take it too
+    (``synth:plates-signs?classes=text,sign``).
 ``strict``
     ``1`` (default): an empty box or one outside the image is an error naming the
     file and line; ``0``: such boxes are dropped with a warning.
@@ -46,7 +53,7 @@ from typing import Any
 from urllib.parse import parse_qsl
 
 from workbench.datasets._common import BoxCheck
-from workbench.datasets.base import Dataset
+from workbench.datasets.base import Dataset, labelling_only
 from workbench.errors import WorkbenchError
 
 __all__ = ["load", "parse_spec", "DatasetSpec", "SCHEMES", "sniff", "parse_classes"]
@@ -291,7 +298,14 @@ def load(spec: str) -> Dataset:
     location = s.location if s.scheme == "synth" else str(Path(s.location).expanduser())
     if s.scheme == "coco" and Path(location).is_dir():
         location = str(Path(location) / "annotations.json")
+    # classes=: the loaders of labelled boxes filter and rename themselves; synthetic
+    # presets label every class they render and are filtered here
+    keep = _classes(opts) if "classes" in opts else None
+    if s.scheme == "synth":
+        opts.pop("classes", None)
     ds = loader(location, opts)
+    if keep is not None:
+        ds = labelling_only(ds, keep, filter_boxes=s.scheme == "synth")
     if limit is not None:
         try:
             n = int(limit)

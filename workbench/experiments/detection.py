@@ -72,7 +72,7 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     Returns a JSON dict with ``per_class`` metrics, the detection time per image,
     and the boxes of the first ``keep_samples`` images (for the report's pictures).
     """
-    from workbench.acf.evaluate import evaluation_boxes
+    from workbench.acf.evaluate import annotation_truth
     from workbench.metrics import evaluate_detections
 
     preds: list[list[Box]] = []
@@ -81,7 +81,7 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     for i in range(len(dataset)):
         image = dataset.image(i)  # image first: a renderer then derives the annotation
         preds.append([b for b in detector.detect(image) if b.label in classes])
-        gts.append(evaluation_boxes(dataset.annotation(i).boxes, classes))  # bbGt ignore rule
+        gts.append(annotation_truth(dataset.annotation(i), classes))  # bbGt ignore rule
     seconds = time.perf_counter() - t0
     evals = evaluate_detections(preds, gts, iou=iou, classes=list(classes))
     samples = [

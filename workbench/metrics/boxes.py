@@ -375,8 +375,14 @@ class DetectionEval:
 
 def evaluate_class(predictions: Sequence[Sequence[Box]], ground_truth: Sequence[Sequence[Box]],
                    label: str, *, iou: float = 0.5) -> DetectionEval:
-    """Evaluate one class; boxes of other classes are skipped (see :func:`evaluate_detections`)."""
-    n_images = len(ground_truth)
+    """Evaluate one class; boxes of other classes are skipped (see :func:`evaluate_detections`).
+
+    An image whose ground truth holds an ignore box of the class marked
+    ``extra["unlabelled"]`` (the image does not label the class) is not counted
+    in the false positives per image.
+    """
+    n_images = sum(not any(b.label == label and b.ignore and b.extra.get("unlabelled")
+                           for b in gts) for gts in ground_truth)
     status_all, score_all = [], []
     n_gt = 0
     for dts, gts in zip(predictions, ground_truth):

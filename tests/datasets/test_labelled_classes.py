@@ -1,0 +1,53 @@
+"""``classes=`` says which classes a data set labels (Annotation.labelled)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.annotation import Annotation, Box
+from workbench.datasets import concat, load
+from workbench.datasets.base import ListDataset, labelling_only
+from workbench.imageio import write_image
+
+
+def _yolo(tmp_path):
+    write_image(tmp_path / "images" / "a.png", np.zeros((10, 10, 3), np.uint8))
+    (tmp_path / "labels").mkdir()
+    (tmp_path / "labels" / "a.txt").write_text("0 0.5 0.5 0.2 0.2\n1 0.5 0.5 0.4 0.4\n")
+    (tmp_path / "obj.names").write_text("door\ncabinet door\n")
+    return tmp_path
+
+
+def test_a_spec_without_classes_labels_every_class(tmp_path):
+    ann = load(f"yolo:{_yolo(tmp_path)}").annotation(0)
+    assert ann.labelled is None
+    assert ann.labels("door") and ann.labels("sign")
+
+
+def test_classes_marks_the_kept_classes_as_the_only_labelled_ones(tmp_path):
+    ann = load(f"yolo:{_yolo(tmp_path)}?classes=door,cabinet+door:door").annotation(0)
+    assert [b.label for b in ann.boxes] == ["door", "door"]
+    assert ann.labelled == ["door"]
+    assert ann.labels("door") and not ann.labels("sign")
+
+
+def test_synthetic_presets_take_classes_and_filter_their_boxes():
+    full = load("synth:plates-signs?n=3&seed=0&width=160&height=120")
+    some = load("synth:plates-signs?n=3&seed=0&width=160&height=120&classes=sign")
+    for i in range(3):
+        want = [b.xywh for b in full.annotation(i).boxes if b.label == "sign"]
+        ann = some.annotation(i)
+        assert [b.xywh for b in ann.boxes] == want
+        assert ann.labelled == ["sign"]
+    assert np.array_equal(full.image(0), some.image(0))
+    assert some.name.endswith("classes=sign")
+
+
+def test_concat_keeps_what_each_part_labels():
+    a = ListDataset([Annotation("a.png", 4, 4, [Box(0, 0, 2, 2, "door")])],
+                    [np.zeros((4, 4, 3), np.uint8)])
+    b = labelling_only(ListDataset([Annotation("b.png", 4, 4, [Box(0, 0, 2, 2, "sign")])],
+                                   [np.zeros((4, 4, 3), np.uint8)]), ["sign"])
+    ab = concat([a, b])
+    assert ab.annotation(0).labelled is None
+    assert ab.annotation(1).labelled == ["sign"]
