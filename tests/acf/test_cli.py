@@ -183,3 +183,16 @@ def test_casc_margin_flag_lowers_the_trace_of_detect_and_evaluate(coco_dir, tmp_
     assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
                  "--casc-margin", "-1"]) == 2
     assert "--casc-margin must be a finite number >= 0" in capsys.readouterr().err
+
+
+def test_train_detector_switches_the_line_channels_off_on_request(coco_dir, tmp_path):
+    from workbench.acf import load_detector
+
+    out = tmp_path / "m"
+    assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--n-weak", "4,8", "--n-neg", "200", "--n-jitter", "0",
+                 "--prior", "prior", "--no-vp-lines", "--no-box-regression", "--casc-recall",
+                 "none", "--no-progress", "--out", str(out)]) == 0
+    det = load_detector(str(out) + ".npz")
+    assert det.prior == "prior" and not det.options.vp_lines
+    assert "--no-vp-lines" in det.metadata["command"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -88,3 +90,22 @@ def test_the_raw_mode_ignores_line_channels_and_saves_that():
 def test_vp_lines_must_be_a_boolean():
     with pytest.raises(WorkbenchError, match="vp_lines must be true or false"):
         AcfOptions(vp_lines=1)
+
+
+def test_line_channels_are_the_prior_modes_default_and_old_files_load_without(tmp_path,
+                                                                             toy_with_layouts):
+    import json
+
+    assert AcfOptions().vp_lines
+    det = train_detector(toy_with_layouts, classes=["door"], options=replace(FAST, vp_lines=False),
+                         prior="prior", progress=False, layouts="annotation")
+    path = det.save(tmp_path / "old")
+    meta = json.loads((tmp_path / "old.json").read_text())
+    del meta["options"]["vp_lines"]  # a prior-mode file written before the option existed
+    (tmp_path / "old.json").write_text(json.dumps(meta))
+    old = load_detector(path)
+    assert not old.options.vp_lines and base_channels(old.options, "prior") == 13
+    img, layout = toy_with_layouts.image(1), toy_with_layouts.annotation(1).layout
+    assert ([(b.xywh, b.score) for b in old.detect(img, layout=layout)]
+            == [(b.xywh, b.score) for b in det.detect(img, layout=layout)])
+

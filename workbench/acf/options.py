@@ -234,13 +234,14 @@ class AcfOptions:
         In ``prior`` mode, three more channels: the line segments of each vanishing
         direction (vertical, lateral, depth) drawn 2 px wide
         (:func:`workbench.acf.prior.line_channels`; Hedau's first step, lines and
-        vanishing points) (False). A door is two vertical lines and a lintel toward a
+        vanishing points) (True). A door is two vertical lines and a lintel toward a
         horizontal vanishing point whatever its colour or texture. Real doors, 3-fold,
         ``prior``: AP 0.203 -> 0.258, with ``n_jitter`` 12 0.217 -> 0.278, every fold
-        up (docs/acf.md, "Seventh session"). Costs one line detection and
-        vanishing-point estimate per image (~0.3-0.8 s). The other modes ignore it
-        (a ``raw`` or ``overlay`` model is saved with False), so one set of options
-        serves every mode of a reproduction.
+        up; rendered doors neutral (docs/acf.md, "Seventh session"). Costs one line
+        detection and vanishing-point estimate per image (~0.1-0.3 s at 640 px). The
+        other modes ignore it (a ``raw`` or ``overlay`` model is saved with False), so
+        one set of options serves every mode of a reproduction; model files from
+        before the option load with False.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -285,7 +286,7 @@ class AcfOptions:
     auto_upsample: bool = True
     gate: bool = True
     filters: tuple[int, int] | None = None
-    vp_lines: bool = False
+    vp_lines: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -375,6 +376,7 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("casc_recall", None)  # files from before the option have no traces
     data.setdefault("casc_margin", 0.0)  # files from before the option: the trace as fitted
     data.setdefault("window_cover", None)  # files from before the option: 10th percentile
+    data.setdefault("vp_lines", False)  # files from before the option: no line channels
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

@@ -10,6 +10,10 @@ import numpy as np
 
 from workbench.errors import WorkbenchError
 
+#: ``--model`` of detect, evaluate-detector and calibrate-cascade.
+MODEL_HELP = ("detector .npz, or a shipped model by name: default (doors, text, signs with the "
+              "layout prior, ~1 s per image) or fast (raw images, 0.3x HOG); default: default")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser(
@@ -45,9 +49,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--filters", default=None, metavar="W,N",
                    help="locally decorrelated channels (LDCF, Nam et al. 2014): N filters of "
                         "W x W cells per channel, e.g. 5,4 (default: none, plain ACF)")
-    t.add_argument("--vp-lines", action="store_true",
+    t.add_argument("--vp-lines", action=argparse.BooleanOptionalAction, default=None,
                    help="with --prior prior: three more channels, the line segments of each "
-                        "vanishing direction (docs/acf.md; real doors 0.203 -> 0.258)")
+                        "vanishing direction (default on; docs/acf.md: real doors 0.203 -> "
+                        "0.258); --no-vp-lines leaves them out")
     t.add_argument("--tree-depth", type=int, default=None, metavar="D",
                    help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
                         "setting; its Caltech detectors use 4-5)")
@@ -64,7 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Fit per-tree soft-cascade thresholds of a trained detector on labelled "
                     "images (multiple-instance pruning, docs/acf.md): the trees stay, the "
                     "cascade stops rejecting the objects of those images early.")
-    c.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    c.add_argument("--model", default=None, help=MODEL_HELP)
     c.add_argument("--data", action="append", required=True, metavar="SPEC",
                    help="labelled images, e.g. the training data (repeatable)")
     c.add_argument("--recall", type=float, default=0.98, metavar="R",
@@ -78,7 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run an ACF detector on images; writes DIR/NAME.json and DIR/NAME.png "
                     "with 'Confidence = 0.9' labels.")
     d.add_argument("images", nargs="+", metavar="IMAGE")
-    d.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    d.add_argument("--model", default=None, help=MODEL_HELP)
     d.add_argument("--casc-thr", type=float, default=None, metavar="T",
                    help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
                         "more windows: higher recall, slower detection (docs/acf.md)")
@@ -93,7 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     e = sub.add_parser(
         "evaluate-detector", help="AP (VOC, COCO, MATLAB) and LAMR of a detector on a data set")
-    e.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    e.add_argument("--model", default=None, help=MODEL_HELP)
     e.add_argument("--casc-thr", type=float, default=None, metavar="T",
                    help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
                         "more windows: higher recall, slower detection (docs/acf.md)")
@@ -146,7 +151,7 @@ def run_train(args: argparse.Namespace) -> int:
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
                       casc_recall=casc_recall, filters=filters,
                       tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth,
-                      vp_lines=args.vp_lines)
+                      vp_lines=base.vp_lines if args.vp_lines is None else args.vp_lines)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -167,8 +172,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --filters {filters[0]},{filters[1]}"
     if args.tree_depth is not None:
         extra += f" --tree-depth {args.tree_depth}"
-    if args.vp_lines:
-        extra += " --vp-lines"
+    if args.vp_lines is not None:
+        extra += " --vp-lines" if args.vp_lines else " --no-vp-lines"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
