@@ -200,7 +200,9 @@ def main() -> int:
     ap.add_argument("--train-images", type=int, default=900)
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--model", default=None, help="detector .npz (default: the shipped model)")
+    ap.add_argument("--model", default="fast",
+                    help="detector .npz or shipped name (default: fast, the raw shipped model "
+                         "the 0.3x target is for; `default` adds a layout recovery per image)")
     ap.add_argument("--skip-train", action="store_true", help="skip the training figure")
     ap.add_argument("--detect-only", action="store_true",
                     help="only the detection time (section 1) and the pyramid speed-up")
@@ -238,7 +240,7 @@ def main() -> int:
     print("== 1. detection, 640x480, one thread")
     try:
         det = load_detector(args.model)
-        print(f"  model: {args.model or 'shipped default'} ({len(det.models)} aspect models, "
+        print(f"  model: {args.model} ({det.prior}, {len(det.models)} aspect models, "
               f"classes {det.classes})")
     except Exception as e:  # no shipped model yet: a toy one
         print(f"  shipped model unavailable ({e}); using a toy model")
@@ -254,6 +256,25 @@ def main() -> int:
         print("  image: toy clutter")
     print(f"  load average {os.getloadavg()[0]:.1f} (2 cores; wall times are inflated by "
           f"other jobs, CPU times less so)")
+    if det.prior != "raw":
+        # detect() caches the layout and line channels per image: time them apart, uncached
+        from workbench.acf.prior import LINE_SIDE_PX, layout_confidences
+        from workbench.layout import recover
+
+        t0 = time.process_time()
+        layout_confidences(recover(image), image.shape[:2])
+        t1 = time.process_time()
+        if det.options.vp_lines:
+            from workbench.layout.lines import detect_lines
+            from workbench.layout.vanishing import estimate_vanishing_points
+
+            s = min(1.0, LINE_SIDE_PX / max(image.shape[:2]))
+            small = cv2.resize(image, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            estimate_vanishing_points(detect_lines(small).segments, small.shape[:2])
+        t2 = time.process_time()
+        print(f"  {det.prior} mode: layout recovery {(t1 - t0) * 1e3:.0f} ms CPU, line channels' "
+              f"segments and vanishing points {(t2 - t1) * 1e3:.0f} ms CPU per new image (not "
+              f"in the figures below: detect() caches both per image)")
     t_acf = best_time(lambda: det.detect(image), args.repeats)
     c_acf = best_time(lambda: det.detect(image), args.repeats, cpu=True)
     prep, extra, _ = det.prepare(image, np.zeros(image.shape[:2], np.uint8)

@@ -430,9 +430,9 @@ def _load_default_detector() -> tuple[Any | None, str]:
         try:
             return load_detector(sim_model), ""
         except (WorkbenchError, FileNotFoundError, OSError):
-            pass  # fall back to the workbench default model below
+            pass  # fall back to the workbench fast model below
     try:
-        return load_detector(), ""
+        return load_detector("fast"), ""
     except (WorkbenchError, FileNotFoundError, OSError) as e:
         return None, f"camera landmarks off: no ACF detector model ({e})"
 

@@ -205,7 +205,7 @@ def test_old_model_file_without_the_option_loads_and_detects_as_before(toy_detec
     assert ([(b.label, b.xywh, b.score) for b in old.detect(img)]
             == [(b.label, b.xywh, b.score) for b in toy_detector.detect(img)])
     # and the shipped model's pyramid is the plain chnsPyramid, level by level
-    det = load_detector()
+    det = load_detector("fast")
     assert det.filters is None
     got = det.pyramid(img)
     want = chns_pyramid(img, min_ds=det.min_ds, pad=det.pad, channel_options=det.options.channels,

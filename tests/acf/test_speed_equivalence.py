@@ -199,7 +199,7 @@ def test_breadth_first_scan_equals_depth_first(seed, bias, n_trees):
 def test_shipped_model_scans_equal_the_reference_on_a_synthetic_corridor():
     from workbench.datasets import synth
 
-    det = load_detector()
+    det = load_detector("fast")
     img = synth.load("doors", n=1, seed=123)[0].image  # 640x480 with doors
     o = det.options
     pyr = det.pyramid(img)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from workbench.acf import AcfOptions, load_detector, train_detector
+from workbench.acf.detect import base_channels
 from workbench.acf.evaluate import evaluate_detector
 from workbench.acf.toy import toy_dataset
 from workbench.annotation import Annotation, Box
@@ -136,7 +137,9 @@ def test_prior_mode_uses_the_layout_channels_and_gating(toy_with_layouts):
                          layouts="annotation")
     assert det.prior == "prior"
     n_feat = det.models[0].trees.fids.max()
-    assert n_feat < 13 * np.prod(np.array(det.models[0].spec.model_ds_pad) // 4)
+    # 10 ACF channels, 3 face confidences, 3 line channels (AcfOptions.vp_lines, on by default)
+    assert base_channels(det.options, "prior") == 16
+    assert n_feat < 16 * np.prod(np.array(det.models[0].spec.model_ds_pad) // 4)
     img = lds.image(0)
     all_ceiling = np.full(img.shape[:2], 5, np.uint8)
     assert det.detect(img, layout=all_ceiling) == []  # no door on a ceiling
@@ -158,16 +161,32 @@ def test_unknown_option_in_a_model_file_is_an_error(toy_detector, tmp_path):
         load_detector(tmp_path / "m")
 
 
-def test_shipped_model_loads_detects_and_names_its_data():
-    from workbench.acf import default_model_path
+@pytest.mark.parametrize("name, prior", [("default", "prior"), ("fast", "raw")])
+def test_shipped_models_load_detect_and_name_their_data(name, prior):
+    from workbench.acf import SHIPPED_MODELS, shipped_model_path
 
-    det = load_detector()
-    assert det.classes == ["door", "text", "sign"]
-    assert default_model_path().stat().st_size < 10 * 2**20
+    det = load_detector(name)
+    assert name in SHIPPED_MODELS
+    assert det.classes == ["door", "text", "sign"] and det.prior == prior
+    assert det.options.vp_lines == (prior == "prior")
+    assert shipped_model_path(name).stat().st_size < 10 * 2**20
     assert any("doordetect" in d for d in det.metadata["training_data"])
     img = toy_dataset(1, size=(240, 320), rng=9)[0].image
     boxes = det.detect(img)
     assert all(b.label in det.classes and 0 <= b.score <= 1 for b in boxes)
+
+
+def test_none_loads_the_shipped_default_and_a_local_file_wins_over_a_name(toy_detector,
+                                                                          tmp_path, monkeypatch):
+    from workbench.acf import default_model_path, shipped_model_path
+
+    assert default_model_path() == shipped_model_path("default")
+    assert load_detector(None).prior == load_detector("default").prior == "prior"
+    toy_detector.save(tmp_path / "fast")
+    monkeypatch.chdir(tmp_path)
+    assert load_detector("fast").classes == toy_detector.classes  # ./fast.npz, not shipped
+    with pytest.raises(WorkbenchError, match="no shipped detector 'quick'.*default, fast"):
+        shipped_model_path("quick")
 
 
 def test_cross_validation_covers_every_image_once():

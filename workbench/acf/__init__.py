@@ -15,7 +15,13 @@ Examples
 from workbench.acf.channels import channel_names, compute_channels
 from workbench.acf.detect import Detector, ShapeModel, nms
 from workbench.acf.evaluate import detect_dataset, evaluate_detector
-from workbench.acf.model_io import default_model_path, load_detector, save_detector
+from workbench.acf.model_io import (
+    SHIPPED_MODELS,
+    default_model_path,
+    load_detector,
+    save_detector,
+    shipped_model_path,
+)
 from workbench.acf.options import PRIOR_MODES, AcfOptions, ChannelOptions, PyramidOptions
 from workbench.acf.pyramid import Pyramid, chns_pyramid, estimate_lambdas
 from workbench.acf.shapes import ShapeSpec
@@ -37,6 +43,8 @@ __all__ = [
     "load_detector",
     "save_detector",
     "default_model_path",
+    "shipped_model_path",
+    "SHIPPED_MODELS",
     "compute_channels",
     "channel_names",
     "chns_pyramid",

@@ -29,7 +29,8 @@ from workbench.acf.trees import tree_depth
 from workbench.errors import WorkbenchError
 from workbench.fileio import atomic_write_bytes, atomic_write_text
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "save_detector", "load_detector", "default_model_path"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "save_detector", "load_detector", "default_model_path",
+           "shipped_model_path", "SHIPPED_MODELS"]
 
 FORMAT = "workbench.acf.detector"
 FORMAT_VERSION = 1
@@ -78,20 +79,51 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
     return npz_path
 
 
+#: The models shipped in ``workbench/acf/models/``, by name: ``load_detector(NAME)``,
+#: ``workbench detect --model NAME``. Their commands and data are in their JSON.
+SHIPPED_MODELS: dict[str, str] = {
+    "default": "doors, text plates and signs; the layout prior with line channels "
+               "(a layout recovered per image, about 1 s)",
+    "fast": "doors, text plates and signs; raw images (the speed benchmark's model, "
+            "0.3x HOG)",
+}
+
+
+def shipped_model_path(name: str = "default") -> Path:
+    """The ``.npz`` of a shipped model (:data:`SHIPPED_MODELS`)."""
+    if name not in SHIPPED_MODELS:
+        raise WorkbenchError(f"no shipped detector {name!r}; shipped are "
+                             f"{', '.join(SHIPPED_MODELS)}")
+    return Path(str(resources.files("workbench.acf") / "models" / f"{name}.npz"))
+
+
 def default_model_path() -> Path:
-    """The shipped door/text/sign model (``workbench/acf/models/default.npz``)."""
-    return Path(str(resources.files("workbench.acf") / "models" / "default.npz"))
+    """The shipped door/text/sign model ``default`` (``workbench/acf/models/default.npz``)."""
+    return shipped_model_path("default")
+
+
+def _resolve(path: str | Path | None) -> Path:
+    """A file path, or a shipped model's for None or a bare shipped name not on disk."""
+    if path is None:
+        return default_model_path()
+    if isinstance(path, str) and path in SHIPPED_MODELS and not _paths(path)[0].exists():
+        return shipped_model_path(path)
+    return Path(path)
 
 
 def load_detector(path: str | Path | None = None) -> Detector:
-    """Read a detector saved by :func:`save_detector`; None loads the shipped default.
+    """Read a detector saved by :func:`save_detector`.
+
+    ``path`` is a model file (``.npz``, ``.json`` or neither), the name of a shipped
+    model (:data:`SHIPPED_MODELS`: ``"default"``, ``"fast"``; a file of that name in
+    the working folder wins), or None for the shipped ``default``.
 
     Raises
     ------
     WorkbenchError
         Missing, truncated or corrupt files, another format, a newer format version.
     """
-    npz_path, json_path = _paths(default_model_path() if path is None else path)
+    npz_path, json_path = _paths(_resolve(path))
     for p in (npz_path, json_path):
         if not p.is_file():
             raise WorkbenchError("detector file not found; train one with `workbench "
