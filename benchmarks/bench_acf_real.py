@@ -4,7 +4,7 @@ Trains one detector per fold (the reproduction's shuffled k-fold split,
 :func:`workbench.experiments.chapter6.kfold_indices`) and prints per fold and on
 average: VOC AP, LAMR, maximum recall at IoU 0.5 and the training time. Options
 are :class:`workbench.acf.AcfOptions` fields as JSON, so a change can be measured
-against the defaults on the same folds, in the same run. ``--extra SPEC`` adds a
+against the defaults on the same folds, in the same run. ``--extra SPEC`` (repeatable) adds a
 data set (e.g. rendered doors) to every training fold. Several ``--spec`` are
 split into folds together; with their ``classes=`` each image labels only its own
 set's classes (:attr:`workbench.annotation.Annotation.labelled`).
@@ -47,7 +47,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--prior", default="raw", choices=("raw", "overlay", "prior"))
     ap.add_argument("--acf", default="{}", help="AcfOptions overrides as JSON")
-    ap.add_argument("--extra", default=None, help="data set added to every training fold")
+    ap.add_argument("--extra", action="append", default=None,
+                    help="data set added to every training fold (repeatable)")
     ap.add_argument("--save-models", default=None, metavar="DIR",
                     help="write each fold's detector as DIR/foldK.npz")
     args = ap.parse_args()
@@ -55,7 +56,7 @@ def main() -> None:
     classes = args.classes.split(",")
     specs = args.spec or [f"yolo:{DATA}/doordetect?classes=door&strict=0"]
     ds = concat([load(s) for s in specs])
-    extra = load(args.extra) if args.extra else None
+    extra = concat([load(s) for s in args.extra]) if args.extra else None
     options = acf_options(json.loads(args.acf))
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
           flush=True)
