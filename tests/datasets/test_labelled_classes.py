@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
+import pytest
 
 from workbench.annotation import Annotation, Box
 from workbench.datasets import concat, load
 from workbench.datasets.base import ListDataset, labelling_only
+from workbench.datasets.coco import write_coco
+from workbench.errors import WorkbenchError
 from workbench.imageio import write_image
 
 
@@ -51,3 +56,25 @@ def test_concat_keeps_what_each_part_labels():
     ab = concat([a, b])
     assert ab.annotation(0).labelled is None
     assert ab.annotation(1).labelled == ["sign"]
+
+
+def test_coco_files_keep_what_each_image_labels(tmp_path):
+    anns = [Annotation("a.png", 10, 10, [Box(1, 1, 4, 4, "door")], labelled=["door"]),
+            Annotation("b.png", 10, 10, [Box(1, 1, 4, 4, "sign")])]
+    for a in anns:
+        write_image(tmp_path / a.file_name, np.zeros((10, 10, 3), np.uint8))
+    write_coco(anns, tmp_path / "annotations.json")
+    ds = load(f"coco:{tmp_path}")
+    assert [ds.annotation(i).labelled for i in range(2)] == [["door"], None]
+    # classes= narrows what a file says it labels, never widens it
+    both = load(f"coco:{tmp_path}?classes=door,sign")
+    assert [both.annotation(i).labelled for i in range(2)] == [["door"], ["door", "sign"]]
+
+
+def test_a_malformed_labelled_field_names_the_file_and_image(tmp_path):
+    doc = {"images": [{"id": 1, "file_name": "a.png", "width": 4, "height": 4,
+                       "labelled": "door"}], "annotations": [], "categories": []}
+    (tmp_path / "annotations.json").write_text(json.dumps(doc))
+    with pytest.raises(WorkbenchError, match=r"images\[0\]: 'labelled' must be a list") as e:
+        load(f"coco:{tmp_path}")
+    assert "annotations.json" in str(e.value)

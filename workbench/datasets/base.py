@@ -162,8 +162,8 @@ def concat(datasets: Sequence[Dataset]) -> Dataset:
 @dataclass
 class _Labelling(Dataset):
     parent: Dataset
-    labelled: list[str]
-    mapping: dict[str, str] | None  # source label -> class; None: boxes kept as they are
+    mapping: dict[str, str]  # source label -> class
+    filter_boxes: bool
 
     def __post_init__(self) -> None:
         self.name = self.parent.name
@@ -173,9 +173,13 @@ class _Labelling(Dataset):
 
     def annotation(self, index: int) -> Annotation:
         ann = self.parent.annotation(index)
-        boxes = ann.boxes if self.mapping is None else [
+        boxes = ann.boxes if not self.filter_boxes else [
             replace(b, label=self.mapping[b.label]) for b in ann.boxes if b.label in self.mapping]
-        return replace(ann, boxes=boxes, labelled=list(self.labelled))
+        if ann.labelled is None:
+            labelled = set(self.mapping.values())
+        else:  # a file that says what it labels: keep only what it and classes= both name
+            labelled = {self.mapping[c] for c in ann.labelled if c in self.mapping}
+        return replace(ann, boxes=boxes, labelled=sorted(labelled))
 
     def image(self, index: int) -> np.ndarray:
         return self.parent.image(index)
@@ -197,7 +201,8 @@ def labelling_only(dataset: Dataset, classes: Sequence[str] | dict[str, str], *,
     ----------
     dataset : Dataset
     classes : list of class names, or a mapping ``source label -> class`` (the
-        classes are its values)
+        classes are its values). An annotation that already says what it labels
+        keeps only the classes both name.
     filter_boxes : bool
         Also keep only the boxes of ``classes`` (renamed by the mapping), for
         loaders that do not filter themselves.
@@ -213,5 +218,4 @@ def labelling_only(dataset: Dataset, classes: Sequence[str] | dict[str, str], *,
     (['sign'], ['sign'], False)
     """
     mapping = dict(classes) if isinstance(classes, dict) else {c: c for c in classes}
-    labelled = sorted(set(mapping.values()))
-    return _Labelling(dataset, labelled, mapping if filter_boxes else None)
+    return _Labelling(dataset, mapping, filter_boxes)

@@ -71,7 +71,7 @@ __all__ = [
     "coco_dict",
 ]
 
-_IMAGE_KEYS = {"id", "file_name", "width", "height", "layout", "tags"}
+_IMAGE_KEYS = {"id", "file_name", "width", "height", "layout", "tags", "labelled"}
 _ANN_KEYS = {"id", "image_id", "category_id", "bbox", "area", "iscrowd", "partial",
              "visible_fraction", "ignore", "score"}
 
@@ -237,6 +237,8 @@ def coco_dict(
             rec["tags"] = list(a.tags)
         if a.layout is not None:
             rec["layout"] = _layout_to_json(a.layout)
+        if a.labelled is not None:  # the classes the image is boxed for (Annotation.labelled)
+            rec["labelled"] = list(a.labelled)
         images.append(rec)
         for b in a.boxes:
             r: dict[str, Any] = {k: _plain(v) for k, v in b.extra.items()
@@ -364,11 +366,17 @@ def _parse_coco(doc: Any, source: str, *, check: BoxCheck) -> tuple[
             raise WorkbenchError(f"{where}: duplicate image id {iid}", path=source)
         layout = (None if im.get("layout") is None
                   else _layout_from_json(im["layout"], source=source, where=where))
+        labelled = im.get("labelled")
+        if labelled is not None and (not isinstance(labelled, list)
+                                     or not all(isinstance(c, str) for c in labelled)):
+            raise WorkbenchError(f"{where}: 'labelled' must be a list of class names, got "
+                                 f"{labelled!r}", path=source)
         extra = {k: v for k, v in im.items() if k not in _IMAGE_KEYS - {"id"}}
         index_of[iid] = len(annotations)
         image_ids.append(iid)
         annotations.append(Annotation(str(im["file_name"]), w, h, boxes=[], layout=layout,
-                                      tags=list(im.get("tags") or []), extra=extra))
+                                      tags=list(im.get("tags") or []), extra=extra,
+                                      labelled=labelled))
     for j, r in enumerate(doc.get("annotations") or []):
         where = f"annotations[{j}]" + (f" (id {r['id']})" if isinstance(r, Mapping)
                                        and "id" in r else "")
