@@ -166,10 +166,11 @@ def line_channels(segments: np.ndarray, membership: np.ndarray, shape: tuple[int
     return out.transpose(1, 2, 0)
 
 
-_LINE_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
+#: Per image: its segments (pixels of the full image) and their vanishing directions.
+_SEGMENT_CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
 
-def _recall(cache: OrderedDict, key: str) -> np.ndarray | None:
+def _recall(cache: OrderedDict, key: str) -> Any:
     """The entry of ``key`` in a per-image memory cache (now the most recent), or None."""
     if key not in cache:
         return None
@@ -177,21 +178,24 @@ def _recall(cache: OrderedDict, key: str) -> np.ndarray | None:
     return cache[key]
 
 
-def _remember(cache: OrderedDict, key: str, value: np.ndarray, size: int) -> None:
+def _remember(cache: OrderedDict, key: str, value: Any, size: int) -> None:
     """Keep ``value`` under ``key``, dropping the least recent entries beyond ``size``."""
     cache[key] = value
     while len(cache) > size:
         cache.popitem(last=False)
 
 
-def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndarray:
+def recover_line_channels(image: np.ndarray, *, cache_size: int = 4096) -> np.ndarray:
     """:func:`line_channels` of an image: its segments and vanishing points, cached per image.
 
     The segments (:func:`workbench.layout.lines.detect_lines`) and their vanishing
     directions (:func:`workbench.layout.vanishing.estimate_vanishing_points`) are
     found with the image's longer side scaled to :data:`LINE_SIDE_PX` (the scale of
     the layout recovery), then drawn 2 px wide at that scale into the full image.
-    Without vanishing points every channel is 0.
+    Without vanishing points every channel is 0. The segments, a few kB per image,
+    are kept for the last ``cache_size`` images and drawn again on each call (about
+    1 ms): training prepares its images once per stage, and the drawn channels of
+    900 images would not fit in memory.
 
     Returns
     -------
@@ -203,21 +207,19 @@ def recover_line_channels(image: np.ndarray, *, cache_size: int = 32) -> np.ndar
     from workbench.layout.lines import detect_lines
     from workbench.layout.vanishing import estimate_vanishing_points
 
-    key = layout_cache.key(image)
-    hit = _recall(_LINE_CACHE, key)
-    if hit is not None:
-        return hit
     h, w = image.shape[:2]
     s = min(1.0, LINE_SIDE_PX / max(h, w))
-    small = image if s == 1 else cv2.resize(image, (round(w * s), round(h * s)),
-                                            interpolation=cv2.INTER_AREA)
-    segs = detect_lines(small).segments
-    vps = estimate_vanishing_points(segs, small.shape[:2])
-    membership = vps.membership if vps.found else np.full(len(segs), -1)
-    out = line_channels(np.asarray(segs, float).reshape(-1, 4) / s, membership, (h, w),
-                        width=max(1, round(2 / s)))
-    _remember(_LINE_CACHE, key, out, cache_size)
-    return out
+    key = layout_cache.key(image)
+    hit = _recall(_SEGMENT_CACHE, key)
+    if hit is None:
+        small = image if s == 1 else cv2.resize(image, (round(w * s), round(h * s)),
+                                                interpolation=cv2.INTER_AREA)
+        segs = detect_lines(small).segments
+        vps = estimate_vanishing_points(segs, small.shape[:2])
+        membership = vps.membership if vps.found else np.full(len(segs), -1)
+        hit = (np.asarray(segs, float).reshape(-1, 4) / s, np.asarray(membership))
+        _remember(_SEGMENT_CACHE, key, hit, cache_size)
+    return line_channels(hit[0], hit[1], (h, w), width=max(1, round(2 / s)))
 
 
 def prior_stack(image: np.ndarray, conf: np.ndarray, vp_lines: bool = False) -> np.ndarray:
