@@ -36,13 +36,17 @@ def test_each_segment_is_drawn_into_the_channel_of_its_vanishing_direction():
     assert wide[..., 0].sum() > 2.5 * ch[..., 0].sum()
 
 
-def test_a_rendered_corridor_has_vertical_and_horizontal_line_channels():
+def test_a_rendered_corridor_has_vertical_and_horizontal_line_channels(monkeypatch):
+    import workbench.layout.lines as lines
+
     img = load("synth:doors?n=1&seed=3&width=320&height=240")[0].image
     ch = recover_line_channels(img)
     assert ch.shape == img.shape[:2] + (N_LINE_CHANNELS,)
     assert ch[..., 0].mean() > 0.005  # door frames, wall corners
     assert ch[..., 1:].sum() > 0
-    assert recover_line_channels(img) is ch  # cached per image
+    # the segments are kept per image: a second call draws them without finding them again
+    monkeypatch.setattr(lines, "detect_lines", lambda *a, **k: pytest.fail("lines found again"))
+    np.testing.assert_array_equal(recover_line_channels(img), ch)
 
 
 def test_an_image_without_lines_has_empty_line_channels():
