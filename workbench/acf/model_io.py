@@ -83,7 +83,7 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
 #: ``workbench detect --model NAME``. Their commands and data are in their JSON.
 SHIPPED_MODELS: dict[str, str] = {
     "default": "doors, text plates and signs; the layout prior with line channels "
-               "(a layout recovered per image, about 1 s)",
+               "(a layout recovered per image, about 0.4 s at 640 x 480)",
     "fast": "doors, text plates and signs; raw images (the speed benchmark's model, "
             "0.3x HOG)",
 }
