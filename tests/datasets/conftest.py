@@ -26,3 +26,17 @@ def shared_data():
         return p
 
     return get
+
+
+@pytest.fixture
+def tiny_yolo(tmp_path):
+    """A one-image YOLO folder: a door and a cabinet door (DoorDetect's class names)."""
+    import numpy as np
+
+    from workbench.imageio import write_image
+
+    write_image(tmp_path / "images" / "a.png", np.zeros((10, 10, 3), np.uint8))
+    (tmp_path / "labels").mkdir()
+    (tmp_path / "labels" / "a.txt").write_text("0 0.5 0.5 0.2 0.2\n1 0.5 0.5 0.4 0.4\n")
+    (tmp_path / "obj.names").write_text("door\ncabinet door\n")
+    return tmp_path

@@ -15,22 +15,14 @@ from workbench.errors import WorkbenchError
 from workbench.imageio import write_image
 
 
-def _yolo(tmp_path):
-    write_image(tmp_path / "images" / "a.png", np.zeros((10, 10, 3), np.uint8))
-    (tmp_path / "labels").mkdir()
-    (tmp_path / "labels" / "a.txt").write_text("0 0.5 0.5 0.2 0.2\n1 0.5 0.5 0.4 0.4\n")
-    (tmp_path / "obj.names").write_text("door\ncabinet door\n")
-    return tmp_path
-
-
-def test_a_spec_without_classes_labels_every_class(tmp_path):
-    ann = load(f"yolo:{_yolo(tmp_path)}").annotation(0)
+def test_a_spec_without_classes_labels_every_class(tiny_yolo):
+    ann = load(f"yolo:{tiny_yolo}").annotation(0)
     assert ann.labelled is None
     assert ann.labels("door") and ann.labels("sign")
 
 
-def test_classes_marks_the_kept_classes_as_the_only_labelled_ones(tmp_path):
-    ann = load(f"yolo:{_yolo(tmp_path)}?classes=door,cabinet+door:door").annotation(0)
+def test_classes_marks_the_kept_classes_as_the_only_labelled_ones(tiny_yolo):
+    ann = load(f"yolo:{tiny_yolo}?classes=door,cabinet+door:door").annotation(0)
     assert [b.label for b in ann.boxes] == ["door", "door"]
     assert ann.labelled == ["door"]
     assert ann.labels("door") and not ann.labels("sign")

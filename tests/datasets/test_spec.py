@@ -12,14 +12,6 @@ from workbench.errors import WorkbenchError
 from workbench.imageio import write_image
 
 
-def _yolo(tmp_path):
-    write_image(tmp_path / "images" / "a.png", np.zeros((10, 10, 3), np.uint8))
-    (tmp_path / "labels").mkdir()
-    (tmp_path / "labels" / "a.txt").write_text("0 0.5 0.5 0.2 0.2\n1 0.5 0.5 0.4 0.4\n")
-    (tmp_path / "obj.names").write_text("door\ncabinet door\n")
-    return tmp_path
-
-
 def test_parse_spec_splits_scheme_location_and_options():
     s = parse_spec("synth:doors?n=900&seed=3&partial=0.5")
     assert (s.scheme, s.location, s.options) == ("synth", "doors",
@@ -47,15 +39,15 @@ def test_parse_classes_list_and_mapping():
     assert parse_classes("Exit_sign:sign") == {"Exit_sign": "sign"}
 
 
-def test_yolo_spec_with_class_mapping_merges_classes(tmp_path):
-    ds = load(f"yolo:{_yolo(tmp_path)}?classes=door,cabinet+door:door")
+def test_yolo_spec_with_class_mapping_merges_classes(tiny_yolo):
+    ds = load(f"yolo:{tiny_yolo}?classes=door,cabinet+door:door")
     assert ds.class_counts() == {"door": 2}
     assert ds.name.startswith("yolo:")
 
 
-def test_unknown_option_suggests_the_right_one(tmp_path):
+def test_unknown_option_suggests_the_right_one(tiny_yolo):
     with pytest.raises(WorkbenchError, match="unknown option 'clases'.*did you mean 'classes'"):
-        load(f"yolo:{_yolo(tmp_path)}?clases=door")
+        load(f"yolo:{tiny_yolo}?clases=door")
 
 
 def test_limit_takes_the_first_samples(tmp_path):
@@ -67,7 +59,7 @@ def test_limit_takes_the_first_samples(tmp_path):
 
 
 @pytest.mark.parametrize("make, scheme", [
-    (lambda p: _yolo(p), "yolo"),
+    (lambda p: (p / "labels").mkdir() or (p / "images").mkdir() or p, "yolo"),
     (lambda p: write_coco([Annotation("a.png", 4, 4)], p / "g.json"), "coco"),
     (lambda p: (p / "b.csv").write_text("x") and p / "b.csv", "csv"),
     (lambda p: write_image(p / "i.png", np.zeros((2, 2, 3), np.uint8)) and p, "folder"),
@@ -99,9 +91,9 @@ def test_unknown_file_type_asks_for_a_scheme(tmp_path):
         load(str(tmp_path / "x.bin"))
 
 
-def test_strict_option_must_be_boolean(tmp_path):
+def test_strict_option_must_be_boolean(tiny_yolo):
     with pytest.raises(WorkbenchError, match="'strict' must be 0 or 1"):
-        load(f"yolo:{_yolo(tmp_path)}?strict=maybe")
+        load(f"yolo:{tiny_yolo}?strict=maybe")
 
 
 def test_every_scheme_is_documented_in_the_module():
