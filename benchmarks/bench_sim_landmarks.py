@@ -141,12 +141,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--detector", default=str(default_model_path()))
     ap.add_argument("--step", type=float, default=0.75, help="metres between frames")
-    ap.add_argument("--no-peer", action="store_true", help="skip the workbench default model")
+    ap.add_argument("--no-peer", action="store_true",
+                    help="skip the peer, the shipped raw model `fast` (rendered scenes)")
     args = ap.parse_args()
     poses = route(args.step)
     evaluate(f"sim-camera model ({args.detector})", load_detector(args.detector), poses)
     if not args.no_peer:
-        evaluate("workbench.acf default model", load_detector(), poses)
+        evaluate("workbench.acf shipped model fast (raw)", load_detector("fast"), poses)
 
 
 if __name__ == "__main__":
