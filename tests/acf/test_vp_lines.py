@@ -113,3 +113,28 @@ def test_line_channels_are_the_prior_modes_default_and_old_files_load_without(tm
     assert ([(b.xywh, b.score) for b in old.detect(img, layout=layout)]
             == [(b.xywh, b.score) for b in det.detect(img, layout=layout)])
 
+
+
+def test_a_prior_training_recovers_each_layout_once_without_a_cache_folder(monkeypatch):
+    import workbench.acf.train as train
+    import workbench.layout as layout
+    from workbench.acf import layout_cache
+
+    monkeypatch.delenv(layout_cache.ENV, raising=False)
+    layout_cache.set_directory(None)
+    calls = []
+    real = layout.recover
+    monkeypatch.setattr(layout, "recover", lambda image, **k: calls.append(1) or real(image, **k))
+    small = train._Images.__init__
+    # memory budgets too small for any image, as for 900 images of 640 x 480: every
+    # stage prepares every image again and finds no layout in memory
+    monkeypatch.setattr(train._Images, "__init__",
+                        lambda self, *a, **k: small(self, *a, **{**k, "cache_mb": 0.01}))
+    conf = train.recover_confidences
+    monkeypatch.setattr(train, "recover_confidences", lambda img: conf(img, cache_size=0))
+    ds = toy_dataset(8, classes=("door",), size=(120, 160), rng=2)
+    imgs = [ds.image(i) for i in range(len(ds))]
+    train_detector(ds, classes=["door"], options=replace(FAST, n_weak=(4, 8)), prior="prior",
+                   progress=False)
+    assert len(calls) == len({img.tobytes() for img in imgs})  # once per image, not per stage
+    assert layout_cache.directory() is None  # the temporary folder is gone again

@@ -22,10 +22,12 @@ References
 
 from __future__ import annotations
 
+import tempfile
 import time
 import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -480,6 +482,49 @@ def train_detector(
         No classes, an unknown prior mode, a class without positives, an empty
         negative set, or no negative window could be sampled.
     """
+    with _layouts_on_disk(prior):
+        return _train(dataset, classes=classes, options=options, prior=prior, progress=progress,
+                      rng=rng, negatives=negatives, n_jobs=n_jobs, layouts=layouts,
+                      box_regression=box_regression)
+
+
+@contextmanager
+def _layouts_on_disk(prior: str) -> Iterator[None]:
+    """A temporary layout disk cache for one training, when no folder is set.
+
+    Training prepares its images again at every stage once they exceed the memory
+    budget of :class:`_Images` (900 images of 640 x 480 do), and the memory cache of
+    :func:`~workbench.acf.prior.recover_confidences` holds 32 images: without a disk
+    cache each layout would be recovered once per stage. The entries are float16
+    either way, so the trained detector is the same with and without it.
+    """
+    from workbench.acf import layout_cache
+
+    if prior == "raw" or layout_cache.directory() is not None:
+        yield
+        return
+    with tempfile.TemporaryDirectory(prefix="workbench-layouts-") as folder:
+        layout_cache.set_directory(folder)
+        try:
+            yield
+        finally:
+            layout_cache.set_directory(None)
+
+
+def _train(
+    dataset: Dataset,
+    *,
+    classes: Sequence[str],
+    options: AcfOptions | None = None,
+    prior: str = "raw",
+    progress: bool = True,
+    rng: int | np.random.Generator | None = 0,
+    negatives: Dataset | None = None,
+    n_jobs: int = 2,
+    layouts: str = "recover",
+    box_regression: bool | Any = True,
+) -> Detector:
+    """:func:`train_detector` without the temporary layout cache."""
     t_start = time.perf_counter()
     opts = options or AcfOptions()
     gen = np.random.default_rng(rng)
@@ -498,7 +543,7 @@ def train_detector(
     gts, counts = _collect_boxes(dataset, classes, opts)
     if counts["small"]:
         warnings.warn(f"{dataset.name}: skipped {counts['small']} boxes smaller than "
-                      f"{opts.min_box_px:g} px", stacklevel=2)
+                      f"{opts.min_box_px:g} px", stacklevel=3)  # the caller of train_detector
     # ---- aspect models per class
     specs: list[ShapeSpec] = []
     for c in classes:
