@@ -511,19 +511,9 @@ def _layouts_on_disk(prior: str) -> Iterator[None]:
             layout_cache.set_directory(None)
 
 
-def _train(
-    dataset: Dataset,
-    *,
-    classes: Sequence[str],
-    options: AcfOptions | None = None,
-    prior: str = "raw",
-    progress: bool = True,
-    rng: int | np.random.Generator | None = 0,
-    negatives: Dataset | None = None,
-    n_jobs: int = 2,
-    layouts: str = "recover",
-    box_regression: bool | Any = True,
-) -> Detector:
+def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None, prior: str,
+           progress: bool, rng: int | np.random.Generator | None, negatives: Dataset | None,
+           n_jobs: int, layouts: str, box_regression: bool | Any) -> Detector:
     """:func:`train_detector` without the temporary layout cache."""
     t_start = time.perf_counter()
     opts = options or AcfOptions()
