@@ -258,23 +258,18 @@ def main() -> int:
           f"other jobs, CPU times less so)")
     if det.prior != "raw":
         # detect() caches the layout and line channels per image: time them apart, uncached
-        from workbench.acf.prior import LINE_SIDE_PX, layout_confidences
+        from workbench.acf.prior import layout_confidences, recover_line_channels
         from workbench.layout import recover
 
         t0 = time.process_time()
-        layout_confidences(recover(image), image.shape[:2])
+        layout_confidences(recover(image), image.shape[:2])  # recover(): no cache
         t1 = time.process_time()
         if det.options.vp_lines:
-            from workbench.layout.lines import detect_lines
-            from workbench.layout.vanishing import estimate_vanishing_points
-
-            s = min(1.0, LINE_SIDE_PX / max(image.shape[:2]))
-            small = cv2.resize(image, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-            estimate_vanishing_points(detect_lines(small).segments, small.shape[:2])
+            recover_line_channels(image)  # the first call on this image: nothing cached yet
         t2 = time.process_time()
-        print(f"  {det.prior} mode: layout recovery {(t1 - t0) * 1e3:.0f} ms CPU, line channels' "
-              f"segments and vanishing points {(t2 - t1) * 1e3:.0f} ms CPU per new image (not "
-              f"in the figures below: detect() caches both per image)")
+        print(f"  {det.prior} mode: layout recovery {(t1 - t0) * 1e3:.0f} ms CPU, line channels "
+              f"{(t2 - t1) * 1e3:.0f} ms CPU per new image (not in the figures below: "
+              f"detect() caches both per image)")
     t_acf = best_time(lambda: det.detect(image), args.repeats)
     c_acf = best_time(lambda: det.detect(image), args.repeats, cpu=True)
     prep, extra, _ = det.prepare(image, np.zeros(image.shape[:2], np.uint8)
