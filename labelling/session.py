@@ -764,6 +764,20 @@ class LabelSession:
         change = self._edit(f"import labels ({len(changes)} frames)", changes)
         return 0 if change is None else len(change.frames)
 
+    def _boxed_classes(self, i: int, boxes: list[Box]) -> list[str]:
+        """The classes frame ``i`` is exhaustively boxed for, as exported.
+
+        A session boxes every object of all its classes on the frames it boxes: a
+        frame with an exported box or the ``done`` flag labels all of
+        :attr:`classes`. A frame a person labelled only with surfaces or tags labels
+        none (its missing doors are not negatives). An unlabelled frame exported with
+        ``only_labelled=False`` is taken as the user's negative, as before.
+        """
+        a = self._frames[i]
+        if boxes or (a.extra.get("flags") or {}).get("done"):
+            return list(self.classes)
+        return [] if self.is_labelled(i) else list(self.classes)
+
     def export(self, out_dir: str | PathLike[str], *, include_propagated: bool = False,
                only_labelled: bool = True, copy_images: bool = True) -> Path:
         """Write training data that ``workbench train-detector --data coco:FILE`` reads.
@@ -777,6 +791,12 @@ class LabelSession:
         only_labelled : bool
             Only frames a person labelled (:meth:`is_labelled`); frames marked
             ``done`` without boxes are exported as negatives.
+
+        Each frame says which classes it is boxed for
+        (:attr:`workbench.annotation.Annotation.labelled`):
+        all the session's classes when it has a box or is marked ``done``, none when a
+        person gave it only surfaces or tags. Training then takes no negatives from a
+        frame nobody boxed, and evaluation does not count detections there as false.
         copy_images : bool
             Copy (or encode, for video and in-memory frames) the images under
             ``out_dir/images``; otherwise ``file_name`` holds the absolute path of
@@ -814,7 +834,8 @@ class LabelSession:
                                          "source); use copy_images=True", path=out)
                 name = str(src_path.absolute())
             anns.append(Annotation(name, a.width, a.height, boxes=boxes, layout=a.layout,
-                                   tags=list(a.tags), extra=extra))
+                                   tags=list(a.tags), extra=extra,
+                                   labelled=self._boxed_classes(i, boxes)))
         if not anns:
             raise WorkbenchError("nothing to export: no frame is labelled yet (label boxes or "
                                  "mark frames done), or pass only_labelled=False", path=out)

@@ -17,6 +17,7 @@ from labelling.sources import (
     VideoSource,
     open_source,
 )
+from workbench.acf.evaluate import annotation_truth
 from workbench.annotation import Annotation, Box
 from workbench.datasets import ListDataset, load, load_coco, write_coco, write_yolo
 from workbench.errors import WorkbenchError
@@ -155,6 +156,22 @@ def test_export_is_read_back_by_the_coco_loader_with_images(tmp_path, folder):
     assert ds.categories == ["door", "text", "sign"]
     assert ds[0].image.shape == (30, 40, 3)  # images were copied beside the JSON
     assert len(load(f"coco:{out}")) == 2
+
+
+def test_export_says_which_classes_each_frame_is_boxed_for(tmp_path, folder):
+    with LabelSession(tmp_path / "s.json", folder) as s:
+        s.add_box(0, 1, 2, 10, 12, "door")
+        s.set_polygon(1, "floor", [[0, 20], [40, 20], [40, 30], [0, 30]])  # surfaces only
+        s.set_flag(2, "done")
+        s.add_class("handle")
+        out = s.export(tmp_path / "export")
+    ds = load_coco(out)
+    every = ["door", "text", "sign", "handle"]
+    assert [a.labelled for a in ds.annotations()] == [every, [], every]
+    # the surfaces-only frame has unboxed doors: not a door negative, an ignore region
+    truth = annotation_truth(ds.annotation(1), ["door"])
+    assert [(b.ignore, b.extra.get("unlabelled")) for b in truth] == [(True, True)]
+    assert annotation_truth(ds.annotation(2), ["door"]) == []
 
 
 def test_export_with_propagated_and_without_copying(tmp_path, folder):
