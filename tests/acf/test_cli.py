@@ -55,6 +55,7 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     ("--photometric", "2", "photometric"),
     ("--n-jitter", "-1", "n_jitter must be >= 0"),
     ("--tree-depth", "9", "tree_depth must be in 1..6"),
+    ("--n-ensemble", "0", "n_ensemble must be an integer in 1..16"),
     ("--casc-recall", "0", "--casc-recall must be in (0, 1]"),
     ("--casc-recall", "most", "--casc-recall must be in (0, 1] or none"),
 ])
@@ -81,17 +82,19 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
-                 "--n-jitter", "2", "--tree-depth", "3", "--out", str(model)]) == 0
+                 "--n-jitter", "2", "--tree-depth", "3", "--n-ensemble", "2",
+                 "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
     assert det.options.n_jitter == 2 and det.options.tree_depth == 3
+    assert det.options.n_ensemble == 2 and len(det.metadata["ensemble"]) == 2
     assert all(m.trees.fids.shape[1] == 7 for m in det.models)
     assert all(getattr(m, "regressor", None) is None for m in det.models)
     assert all(m.rejection is not None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
     assert "--casc-recall 0.9" in command and "--n-jitter 2" in command
-    assert "--tree-depth 3" in command
+    assert "--tree-depth 3" in command and "--n-ensemble 2" in command
 
 
 def test_casc_recall_none_trains_the_toolbox_constant_cascade(coco_dir, tmp_path):

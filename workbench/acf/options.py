@@ -242,6 +242,18 @@ class AcfOptions:
         other modes ignore it (a ``raw`` or ``overlay`` model is saved with False), so
         one set of options serves every mode of a reproduction; model files from
         before the option load with False.
+    n_ensemble : int
+        Boosted classifiers trained per aspect model, each with its own random
+        stream (seeds ``rng``, ``rng + 1``, ...: its own feature subsets, jitter and
+        negatives) and pooled at detection, where NMS keeps the best window of any
+        (1 = one, the toolbox's). With the few hundred boxes of a real set one
+        training's trees depend much on its seed, and the pooled members average that
+        out: real doors, 3-fold, ``prior``, ``n_jitter`` 12, three members AP 0.271 /
+        0.161 / 0.430 (mean 0.287) against 0.259 / 0.159 / 0.416, 0.208 / 0.133 /
+        0.414 and 0.245 / 0.146 / 0.353 for the seeds alone (mean 0.259): above every
+        member in every fold (docs/acf.md, "Ninth session"). Costs ``n_ensemble``
+        times the training and the window scan; the channels, pyramid and layout are
+        computed once. Not with LDCF ``filters`` (each training learns its own).
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -287,6 +299,7 @@ class AcfOptions:
     gate: bool = True
     filters: tuple[int, int] | None = None
     vp_lines: bool = True
+    n_ensemble: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -312,6 +325,11 @@ class AcfOptions:
         _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
         _check(isinstance(self.vp_lines, bool), "vp_lines must be true or false",
                self.vp_lines)
+        _check(isinstance(self.n_ensemble, int) and 1 <= self.n_ensemble <= 16,
+               "n_ensemble must be an integer in 1..16", self.n_ensemble)
+        _check(self.n_ensemble == 1 or self.filters is None,
+               "n_ensemble > 1 needs filters None: each LDCF training learns its own filters",
+               (self.n_ensemble, self.filters))
         _check(1 <= self.tree_depth <= 6, "tree_depth must be in 1..6", self.tree_depth)
         _check(0 < self.frac_ftrs <= 1, "frac_ftrs must be in (0, 1]", self.frac_ftrs)
         _check(self.n_jitter >= 0 and 0 <= self.jitter < 0.5,

@@ -58,7 +58,8 @@ from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
-__all__ = ["train_detector", "calibrate_cascade", "crop_window", "window_crops", "box_iou"]
+__all__ = ["train_detector", "calibrate_cascade", "crop_window", "window_crops", "box_iou",
+           "member_seeds", "pooled_detector"]
 
 
 @dataclass
@@ -482,10 +483,73 @@ def train_detector(
         No classes, an unknown prior mode, a class without positives, an empty
         negative set, or no negative window could be sampled.
     """
+    opts = AcfOptions() if options is None else options
+    members = []
     with _layouts_on_disk(prior):
-        return _train(dataset, classes=classes, options=options, prior=prior, progress=progress,
-                      rng=rng, negatives=negatives, n_jobs=n_jobs, layouts=layouts,
-                      box_regression=box_regression)
+        for seed in member_seeds(rng, opts.n_ensemble):
+            members.append(_train(dataset, classes=classes, options=opts, prior=prior,
+                                  progress=progress, rng=seed, negatives=negatives,
+                                  n_jobs=n_jobs, layouts=layouts, box_regression=box_regression))
+            opts = members[0].options  # one pyramid: the first member's lambdas for all
+    return members[0] if len(members) == 1 else pooled_detector(members)
+
+
+def member_seeds(rng: int | np.random.Generator | None, n: int) -> list[Any]:
+    """The random seeds of the ``n`` members of an ensemble (:attr:`AcfOptions.n_ensemble`).
+
+    One member trains with ``rng`` itself, so ``n_ensemble`` 1 is the plain
+    training; an integer seed ``s`` gives ``s, s + 1, ...``; a Generator or None
+    draws the seeds.
+
+    Examples
+    --------
+    >>> member_seeds(7, 3)
+    [7, 8, 9]
+    >>> len(set(member_seeds(None, 4)))
+    4
+    """
+    if n == 1:
+        return [rng]
+    if isinstance(rng, (int, np.integer)):
+        return [int(rng) + j for j in range(n)]
+    seeds = np.random.default_rng(rng).choice(2**31, n, replace=False)
+    return [int(s) for s in seeds]
+
+
+def pooled_detector(members: Sequence[Detector]) -> Detector:
+    """One detector holding the aspect models of every member of an ensemble.
+
+    Detection scans all of them on the one channel pyramid, and the per-class NMS
+    keeps the best window of any member (each member's confidences are calibrated on
+    its own training scores, so they compare). The options, pyramid lambdas and
+    provenance are the first member's; ``metadata["ensemble"]`` lists each member's
+    seed, models and training time, and ``train_seconds`` is their sum.
+
+    Raises
+    ------
+    WorkbenchError
+        No members, or members of other classes, layout modes or channels than the
+        first's (they could not share its pyramid).
+    """
+    if not members:
+        raise WorkbenchError("an ensemble needs at least one trained detector")
+    first = members[0]
+    for m in members[1:]:
+        if (list(m.classes) != list(first.classes) or m.prior != first.prior
+                or m.options.channels != first.options.channels
+                or m.options.vp_lines != first.options.vp_lines or m.filters is not None
+                or first.filters is not None):
+            raise WorkbenchError(
+                f"ensemble members must share classes, layout mode and channels (no LDCF "
+                f"filters): {first.classes} / {first.prior} against {m.classes} / {m.prior}")
+    metadata = dict(first.metadata)
+    metadata["ensemble"] = [{"rng": m.metadata.get("rng"), "n_models": len(m.models),
+                             "train_seconds": m.metadata.get("train_seconds")}
+                            for m in members]
+    metadata["train_seconds"] = round(sum(float(m.metadata.get("train_seconds") or 0)
+                                          for m in members), 1)
+    return Detector(list(first.classes), [s for m in members for s in m.models], first.options,
+                    prior=first.prior, metadata=metadata, filters=first.filters)
 
 
 @contextmanager

@@ -40,6 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--n-jitter", type=int, default=None, metavar="N",
                    help="jittered copies of each positive box (default 4; 12 helps small "
                         "labelled sets such as real doors, docs/acf.md)")
+    t.add_argument("--n-ensemble", type=int, default=None, metavar="N",
+                   help="boosted classifiers per aspect model, each with its own seed, pooled "
+                        "at detection (default 1; 3 helps small labelled sets such as real "
+                        "doors, docs/acf.md; N times the training and scan time)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
     t.add_argument("--casc-recall", default=None, metavar="R|none",
@@ -149,6 +153,7 @@ def run_train(args: argparse.Namespace) -> int:
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
                       photometric=args.photometric,
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
+                      n_ensemble=base.n_ensemble if args.n_ensemble is None else args.n_ensemble,
                       casc_recall=casc_recall, filters=filters,
                       tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth,
                       vp_lines=base.vp_lines if args.vp_lines is None else args.vp_lines)
@@ -164,6 +169,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --n-shapes {args.n_shapes}"
     if args.n_jitter is not None:
         extra += f" --n-jitter {args.n_jitter}"
+    if args.n_ensemble is not None:
+        extra += f" --n-ensemble {args.n_ensemble}"
     if args.photometric:
         extra += f" --photometric {args.photometric:g}"
     if args.casc_recall is not None:
