@@ -82,8 +82,8 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
 #: The models shipped in ``workbench/acf/models/``, by name: ``load_detector(NAME)``,
 #: ``workbench detect --model NAME``. Their commands and data are in their JSON.
 SHIPPED_MODELS: dict[str, str] = {
-    "default": "doors, text plates and signs; the layout prior with line channels "
-               "(a layout recovered per image, about 0.4 s at 640 x 480)",
+    "default": "doors, text plates and signs; the layout prior with line channels, three "
+               "pooled members (a layout recovered per image, about 0.2 s at 640 x 480)",
     "fast": "doors, text plates and signs; raw images (the speed benchmark's model, "
             "0.3x HOG)",
 }

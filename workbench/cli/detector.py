@@ -12,7 +12,7 @@ from workbench.errors import WorkbenchError
 
 #: ``--model`` of detect, evaluate-detector and calibrate-cascade.
 MODEL_HELP = ("detector .npz, or a shipped model by name: default (doors, text, signs with the "
-              "layout prior, ~0.4 s per image) or fast (raw images, 0.3x HOG); default: default")
+              "layout prior, ~0.2 s per image) or fast (raw images, 0.3x HOG); default: default")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
