@@ -769,18 +769,26 @@ class LabelSession:
 
         A session boxes every object of all its classes on the frames it boxes: a
         frame with an exported box or the ``done`` flag labels all of
-        :attr:`classes`. A frame a person labelled only with surfaces or tags labels
-        none (its missing doors are not negatives). An unlabelled frame exported with
+        :attr:`classes`. A frame a person labelled only with surfaces or tags, or
+        whose only boxes are propagated ones left out of the export, labels none (its
+        doors are not negatives). An empty unlabelled frame exported with
         ``only_labelled=False`` is taken as the user's negative, as before.
         """
         a = self._frames[i]
         if boxes or (a.extra.get("flags") or {}).get("done"):
             return list(self.classes)
-        return [] if self.is_labelled(i) else list(self.classes)
+        left_out = any(not b.extra.get("lost") for b in a.boxes)
+        return [] if left_out or self.is_labelled(i) else list(self.classes)
 
     def export(self, out_dir: str | PathLike[str], *, include_propagated: bool = False,
                only_labelled: bool = True, copy_images: bool = True) -> Path:
         """Write training data that ``workbench train-detector --data coco:FILE`` reads.
+
+        Each frame says which classes it is boxed for
+        (:attr:`workbench.annotation.Annotation.labelled`): all the session's classes
+        when it has a box or is marked ``done``, none when a person gave it only
+        surfaces or tags. Training then takes no negatives from a frame nobody boxed,
+        and evaluation does not count detections there as false.
 
         Parameters
         ----------
@@ -792,11 +800,6 @@ class LabelSession:
             Only frames a person labelled (:meth:`is_labelled`); frames marked
             ``done`` without boxes are exported as negatives.
 
-        Each frame says which classes it is boxed for
-        (:attr:`workbench.annotation.Annotation.labelled`):
-        all the session's classes when it has a box or is marked ``done``, none when a
-        person gave it only surfaces or tags. Training then takes no negatives from a
-        frame nobody boxed, and evaluation does not count detections there as false.
         copy_images : bool
             Copy (or encode, for video and in-memory frames) the images under
             ``out_dir/images``; otherwise ``file_name`` holds the absolute path of

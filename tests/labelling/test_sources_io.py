@@ -182,6 +182,15 @@ def test_export_with_propagated_and_without_copying(tmp_path, folder):
     ds = load_coco(out)
     assert len(ds) == 3 and len(ds.annotation(1).boxes) == 1
     assert ds[1].image.shape == (30, 40, 3)  # absolute paths to the originals
+    assert ds.annotation(1).labelled == ["door", "text", "sign"]
+
+
+def test_a_frame_whose_propagated_boxes_are_left_out_is_no_negative(tmp_path, folder):
+    with LabelSession(tmp_path / "s.json", folder) as s:
+        s.set_propagated({1: [Box(3, 3, 5, 5, "door")]})
+        ds = load_coco(s.export(tmp_path / "e", only_labelled=False))
+    assert [a.labelled for a in ds.annotations()] == [["door", "text", "sign"], [],
+                                                      ["door", "text", "sign"]]
 
 
 def test_export_of_in_memory_frames_encodes_them(tmp_path):
