@@ -252,8 +252,9 @@ class AcfOptions:
         0.161 / 0.430 (mean 0.287) against 0.259 / 0.159 / 0.416, 0.208 / 0.133 /
         0.414 and 0.245 / 0.146 / 0.353 for the seeds alone (mean 0.259): above every
         member in every fold (docs/acf.md, "Ninth session"). Costs ``n_ensemble``
-        times the training and the window scan; the channels, pyramid and layout are
-        computed once. Not with LDCF ``filters`` (each training learns its own).
+        times the training and the window scan; at detection the channels, pyramid
+        and layout are computed once. Not with LDCF ``filters`` (each training learns
+        its own).
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
