@@ -774,10 +774,9 @@ class LabelSession:
         doors are not negatives). An empty unlabelled frame exported with
         ``only_labelled=False`` is taken as the user's negative, as before.
         """
-        a = self._frames[i]
-        if boxes or (a.extra.get("flags") or {}).get("done"):
+        if boxes or self.flags(i).get("done"):
             return list(self.classes)
-        left_out = any(not b.extra.get("lost") for b in a.boxes)
+        left_out = any(not b.extra.get("lost") for b in self._frames[i].boxes)
         return [] if left_out or self.is_labelled(i) else list(self.classes)
 
     def export(self, out_dir: str | PathLike[str], *, include_propagated: bool = False,
@@ -799,7 +798,6 @@ class LabelSession:
         only_labelled : bool
             Only frames a person labelled (:meth:`is_labelled`); frames marked
             ``done`` without boxes are exported as negatives.
-
         copy_images : bool
             Copy (or encode, for video and in-memory frames) the images under
             ``out_dir/images``; otherwise ``file_name`` holds the absolute path of
