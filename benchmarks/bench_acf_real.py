@@ -8,11 +8,16 @@ against the defaults on the same folds, in the same run. ``--extra SPEC`` (repea
 data set (e.g. rendered doors) to every training fold. Several ``--spec`` are
 split into folds together; with their ``classes=`` each image labels only its own
 set's classes (:attr:`workbench.annotation.Annotation.labelled`).
+``--casc-thr=-1,-3,-10`` (with ``=``: the list starts with a minus) evaluates
+each fold's detector at several soft-cascade thresholds (the detection time per
+image beside each), and ``--load-models DIR`` evaluates the detectors a
+``--save-models DIR`` run wrote instead of training.
 
 Usage: ``python benchmarks/bench_acf_real.py
 [--spec "yolo:../shared/data/doordetect?classes=door&strict=0" [--spec SPEC ...]]
 [--classes door]
-[--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC] [--save-models DIR]``
+[--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC]
+[--save-models DIR | --load-models DIR] [--casc-thr=-1,-3]``
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.acf import train_detector
+from workbench.acf import load_detector, train_detector
 from workbench.datasets import concat, load
 from workbench.experiments.chapter6 import kfold_indices
 from workbench.experiments.detection import acf_options, evaluate_detector_on
@@ -51,6 +56,11 @@ def main() -> None:
                     help="data set added to every training fold (repeatable)")
     ap.add_argument("--save-models", default=None, metavar="DIR",
                     help="write each fold's detector as DIR/foldK.npz")
+    ap.add_argument("--load-models", default=None, metavar="DIR",
+                    help="evaluate DIR/foldK.npz (from --save-models) instead of training")
+    ap.add_argument("--casc-thr", default=None, metavar="T[,T...]",
+                    help="evaluate each fold's detector at these soft-cascade thresholds "
+                         "(default: the trained casc_thr)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     classes = args.classes.split(",")
@@ -60,26 +70,35 @@ def main() -> None:
     options = acf_options(json.loads(args.acf))
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
           flush=True)
-    aps = {c: [] for c in classes}
+    thrs = [None] if args.casc_thr is None else [float(t) for t in args.casc_thr.split(",")]
+    aps = {(c, t): [] for c in classes for t in thrs}
     for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
         t0 = time.perf_counter()
-        det = train_detector(train, classes=classes, options=options, prior=args.prior,
-                             progress=False, rng=args.seed)
+        if args.load_models:
+            det = load_detector(Path(args.load_models) / f"fold{k}.npz")
+        else:
+            det = train_detector(train, classes=classes, options=options, prior=args.prior,
+                                 progress=False, rng=args.seed)
         secs = time.perf_counter() - t0
         if args.save_models:
             Path(args.save_models).mkdir(parents=True, exist_ok=True)
             det.save(Path(args.save_models) / f"fold{k}.npz")
-        res = evaluate_detector_on(det, ds.subset(te), classes)["per_class"]
-        for c in classes:
-            r = res[c]
-            aps[c].append(r["ap_voc"])
-            print(f"fold {k} {c:6s} AP {r['ap_voc']:.3f}  LAMR {r['lamr']:.3f}  "
-                  f"max recall {max(r['recall'], default=0):.3f}  boxes {r['n_gt']}  "
-                  f"train {secs:.0f} s",
-                  flush=True)
-    for c in classes:
-        print(f"mean {c:6s} AP {np.mean(aps[c]):.3f} ± {np.std(aps[c]):.3f}")
+        for thr in thrs:
+            run = det if thr is None else det.with_options(casc_thr=thr)
+            out = evaluate_detector_on(run, ds.subset(te), classes)
+            for c in classes:
+                r = out["per_class"][c]
+                aps[c, thr].append(r["ap_voc"])
+                at = "" if thr is None else f"casc_thr {thr:g}  "
+                print(f"fold {k} {c:6s} {at}AP {r['ap_voc']:.3f}  LAMR {r['lamr']:.3f}  "
+                      f"max recall {max(r['recall'], default=0):.3f}  boxes {r['n_gt']}  "
+                      f"{'loaded' if args.load_models else f'train {secs:.0f} s'}  "
+                      f"detect {out['detect_seconds_per_image']:.2f} s/image",
+                      flush=True)
+    for (c, thr), v in aps.items():
+        at = "" if thr is None else f"casc_thr {thr:g}  "
+        print(f"mean {c:6s} {at}AP {np.mean(v):.3f} ± {np.std(v):.3f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {peak:.0f} MB; load {Path('/proc/loadavg').read_text().split()[:3]}")
 
