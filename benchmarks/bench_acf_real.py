@@ -41,6 +41,15 @@ DATA = Path(os.environ.get("SCENE_WORKBENCH_DATA")
             or Path(__file__).resolve().parents[1].parent / "shared" / "data")
 
 
+def _thresholds(text: str) -> list[float]:
+    """``--casc-thr`` as a list: comma-separated numbers."""
+    try:
+        return [float(t) for t in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected numbers separated by commas, got {text!r}") from None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", action="append", default=None,
@@ -54,11 +63,13 @@ def main() -> None:
     ap.add_argument("--acf", default="{}", help="AcfOptions overrides as JSON")
     ap.add_argument("--extra", action="append", default=None,
                     help="data set added to every training fold (repeatable)")
-    ap.add_argument("--save-models", default=None, metavar="DIR",
-                    help="write each fold's detector as DIR/foldK.npz")
-    ap.add_argument("--load-models", default=None, metavar="DIR",
-                    help="evaluate DIR/foldK.npz (from --save-models) instead of training")
-    ap.add_argument("--casc-thr", default=None, metavar="T[,T...]",
+    models = ap.add_mutually_exclusive_group()
+    models.add_argument("--save-models", default=None, metavar="DIR",
+                        help="write each fold's detector as DIR/foldK.npz")
+    models.add_argument("--load-models", default=None, metavar="DIR",
+                        help="evaluate DIR/foldK.npz (from --save-models with the same "
+                             "--spec, --folds and --seed) instead of training")
+    ap.add_argument("--casc-thr", default=None, metavar="T[,T...]", type=_thresholds,
                     help="evaluate each fold's detector at these soft-cascade thresholds "
                          "(default: the trained casc_thr)")
     args = ap.parse_args()
@@ -70,13 +81,18 @@ def main() -> None:
     options = acf_options(json.loads(args.acf))
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
           flush=True)
-    thrs = [None] if args.casc_thr is None else [float(t) for t in args.casc_thr.split(",")]
+    thrs = args.casc_thr or [None]
     aps = {(c, t): [] for c in classes for t in thrs}
     for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
         t0 = time.perf_counter()
         if args.load_models:
             det = load_detector(Path(args.load_models) / f"fold{k}.npz")
+            n = det.metadata.get("n_images")
+            if n is not None and n != len(train):
+                raise SystemExit(f"{args.load_models}/fold{k}.npz was trained on {n} images, "
+                                 f"fold {k} has {len(train)}: not this run's folds (--spec, "
+                                 f"--folds, --seed, --extra)")
         else:
             det = train_detector(train, classes=classes, options=options, prior=args.prior,
                                  progress=False, rng=args.seed)
