@@ -10,8 +10,9 @@ split into folds together; with their ``classes=`` each image labels only its ow
 set's classes (:attr:`workbench.annotation.Annotation.labelled`).
 ``--casc-thr=-1,-3,-10`` (with ``=``: the list starts with a minus) evaluates
 each fold's detector at several soft-cascade thresholds (the detection time per
-image beside each), and ``--load-models DIR`` evaluates the detectors a
-``--save-models DIR`` run wrote instead of training.
+image beside each; the first evaluation of a fold also recovers its layouts, which a
+run-wide temporary cache then keeps for the rest of the run), and ``--load-models
+DIR`` evaluates the detectors a ``--save-models DIR`` run wrote instead of training.
 
 Usage: ``python benchmarks/bench_acf_real.py
 [--spec "yolo:../shared/data/doordetect?classes=door&strict=0" [--spec SPEC ...]]
@@ -26,13 +27,14 @@ import argparse
 import json
 import os
 import resource
+import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from workbench.acf import load_detector, train_detector
+from workbench.acf import layout_cache, load_detector, train_detector
 from workbench.datasets import concat, load
 from workbench.experiments.chapter6 import kfold_indices
 from workbench.experiments.detection import acf_options, evaluate_detector_on
@@ -83,6 +85,12 @@ def main() -> None:
           flush=True)
     thrs = args.casc_thr or [None]
     aps = {(c, t): [] for c in classes for t in thrs}
+    if args.prior != "raw" and layout_cache.directory() is None:
+        # one layout per image for the whole run: without it every fold's training and
+        # every evaluation (one per threshold) would recover each image's layout again;
+        # the entries are float16 either way, so no figure changes
+        layouts = tempfile.TemporaryDirectory(prefix="bench-acf-real-layouts-")
+        layout_cache.set_directory(layouts.name)
     for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
         t0 = time.perf_counter()
