@@ -13,12 +13,14 @@ each fold's detector at several soft-cascade thresholds (the detection time per
 image beside each; the first evaluation of a fold also recovers its layouts, which a
 run-wide temporary cache then keeps for the rest of the run), and ``--load-models
 DIR`` evaluates the detectors a ``--save-models DIR`` run wrote instead of training.
+``--wall-views`` evaluates each detector (``prior`` mode) also with
+``AcfOptions.wall_views``: the views of the walls each photo shows obliquely.
 
 Usage: ``python benchmarks/bench_acf_real.py
 [--spec "yolo:../shared/data/doordetect?classes=door&strict=0" [--spec SPEC ...]]
 [--classes door]
 [--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC]
-[--save-models DIR | --load-models DIR] [--casc-thr=-1,-3]``
+[--save-models DIR | --load-models DIR] [--casc-thr=-1,-3] [--wall-views]``
 """
 
 from __future__ import annotations
@@ -52,6 +54,11 @@ def _thresholds(text: str) -> list[float]:
             f"expected numbers separated by commas, got {text!r}") from None
 
 
+def _label(thr: float | None, wall: bool) -> str:
+    """What a printed row was evaluated with, beyond the trained detector."""
+    return ("" if thr is None else f"casc_thr {thr:g}  ") + ("wall views  " if wall else "")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", action="append", default=None,
@@ -74,7 +81,11 @@ def main() -> None:
     ap.add_argument("--casc-thr", default=None, metavar="T[,T...]", type=_thresholds,
                     help="evaluate each fold's detector at these soft-cascade thresholds "
                          "(default: the trained casc_thr)")
+    ap.add_argument("--wall-views", action="store_true",
+                    help="evaluate each detector also with its wall views (prior mode)")
     args = ap.parse_args()
+    if args.wall_views and args.prior != "prior":
+        ap.error("--wall-views needs --prior prior")
     warnings.simplefilter("ignore")
     classes = args.classes.split(",")
     specs = args.spec or [f"yolo:{DATA}/doordetect?classes=door&strict=0"]
@@ -84,7 +95,8 @@ def main() -> None:
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
           flush=True)
     thrs = args.casc_thr or [None]
-    aps = {(c, t): [] for c in classes for t in thrs}
+    views = [False, True] if args.wall_views else [False]
+    aps = {(c, t, v): [] for c in classes for t in thrs for v in views}
     if args.prior != "raw" and layout_cache.directory() is None:
         # one layout per image for the whole run: without it every fold's training and
         # every evaluation (one per threshold) would recover each image's layout again;
@@ -108,20 +120,21 @@ def main() -> None:
         if args.save_models:
             Path(args.save_models).mkdir(parents=True, exist_ok=True)
             det.save(Path(args.save_models) / f"fold{k}.npz")
-        for thr in thrs:
+        for thr, wall in ((t, v) for t in thrs for v in views):
             run = det if thr is None else det.with_options(casc_thr=thr)
+            run = run.with_options(wall_views=True) if wall else run
             out = evaluate_detector_on(run, ds.subset(te), classes)
             for c in classes:
                 r = out["per_class"][c]
-                aps[c, thr].append(r["ap_voc"])
-                at = "" if thr is None else f"casc_thr {thr:g}  "
+                aps[c, thr, wall].append(r["ap_voc"])
+                at = _label(thr, wall)
                 print(f"fold {k} {c:6s} {at}AP {r['ap_voc']:.3f}  LAMR {r['lamr']:.3f}  "
                       f"max recall {max(r['recall'], default=0):.3f}  boxes {r['n_gt']}  "
                       f"{'loaded' if args.load_models else f'train {secs:.0f} s'}  "
                       f"detect {out['detect_seconds_per_image']:.2f} s/image",
                       flush=True)
-    for (c, thr), v in aps.items():
-        at = "" if thr is None else f"casc_thr {thr:g}  "
+    for (c, thr, wall), v in aps.items():
+        at = _label(thr, wall)
         print(f"mean {c:6s} {at}AP {np.mean(v):.3f} ± {np.std(v):.3f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {peak:.0f} MB; load {Path('/proc/loadavg').read_text().split()[:3]}")

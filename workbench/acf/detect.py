@@ -373,7 +373,61 @@ class Detector:
             return []
         prepared, extra, conf = self.prepare(img, layout)
         pyr = self.pyramid(prepared, extra)
-        return self.detect_pyramid(pyr, conf=conf, min_score=min_score)
+        if not (self.options.wall_views and self.prior == "prior"):
+            return self.detect_pyramid(pyr, conf=conf, min_score=min_score)
+        boxes = self.detect_pyramid(pyr, conf=conf) + self.detect_wall_views(img, conf)
+        return self._pooled(boxes, min_score)
+
+    def detect_wall_views(self, image: np.ndarray, conf: np.ndarray) -> list[Box]:
+        """Detections in the views of the walls the image shows obliquely, in image pixels.
+
+        Each view (:func:`workbench.acf.wall_views.wall_views`, from the face
+        confidences ``conf`` and the image's vanishing points) gets the image, the
+        face confidences and the line segments re-projected into it, and is detected
+        like an image; its boxes are mapped back (``extra["acf_view"]`` names the
+        wall). No vanishing points: no views.
+        """
+        from workbench.acf.prior import image_lines, line_channels, prior_channels
+        from workbench.acf.wall_views import boxes_to_image, map_segments, wall_views, warp_view
+
+        lines = image_lines(image)
+        if lines.directions is None:
+            return []
+        out: list[Box] = []
+        for view in wall_views(lines.directions, lines.focal, lines.principal_point, conf):
+            v_img = warp_view(image, view)
+            v_conf = warp_view(conf, view)
+            v_extra = prior_channels(v_conf)
+            if self.options.vp_lines:
+                segs, member = map_segments(lines.segments, lines.membership, view)
+                v_extra = np.concatenate(
+                    [v_extra, line_channels(segs, member, v_img.shape[:2],
+                                            width=max(1, round(2 / lines.scale)))], axis=2)
+            if v_img.shape[0] < self.min_ds[0] or v_img.shape[1] < self.min_ds[1]:
+                continue
+            found = self.detect_pyramid(self.pyramid(v_img, v_extra), conf=v_conf)
+            if not found:
+                continue
+            xywh, ok = boxes_to_image(np.array([[b.x, b.y, b.w, b.h] for b in found]), view,
+                                      image.shape[:2])
+            out += [Box(*xy, label=b.label, score=b.score,
+                        extra={**b.extra, "acf_view": view.face})
+                    for xy, good, b in zip(xywh, ok, found, strict=True) if good]
+        return out
+
+    def _pooled(self, boxes: list[Box], min_score: float | None) -> list[Box]:
+        """Boxes of several detections of one image, NMS per class as in :meth:`detect_pyramid`."""
+        o = self.options
+        out: list[Box] = []
+        for label in self.classes:
+            mine = [b for b in boxes if b.label == label]
+            if not mine:
+                continue
+            keep = nms(np.array([[b.x, b.y, b.w, b.h] for b in mine]),
+                       np.array([b.score for b in mine]), overlap=o.nms_overlap,
+                       max_keep=o.max_detections)
+            out += [mine[i] for i in keep if min_score is None or mine[i].score >= min_score]
+        return out
 
     def detect_pyramid(self, pyr: Pyramid, *, conf: np.ndarray | None = None,
                        min_score: float | None = None) -> list[Box]:

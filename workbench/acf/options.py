@@ -255,6 +255,17 @@ class AcfOptions:
         times the training and the window scan; at detection the channels, pyramid
         and layout are computed once. Not with LDCF ``filters`` (each training learns
         its own).
+    wall_views : bool
+        In ``prior`` mode, detect also in a view of each wall the image shows
+        obliquely: the image re-projected for a camera turned to face that wall, by
+        the layout's faces and the vanishing points of the line channels
+        (:mod:`workbench.acf.wall_views`); the boxes are mapped back and pooled by
+        NMS. Doors on side walls are rectangles there again. A detection-time option
+        (False): on real doors, 3-fold, four detectors of the recipe rose by +0.010 to
+        +0.019 AP (e.g. 0.278 -> 0.289; at ``casc_thr`` -10 0.295 -> 0.308), maximum
+        recall up in every fold; on rendered doors -0.009 (docs/acf.md, "Eleventh
+        session"). Costs about one more detection per oblique wall (~0.16 s per
+        photo). Model files from before the option load with False.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -301,6 +312,7 @@ class AcfOptions:
     filters: tuple[int, int] | None = None
     vp_lines: bool = True
     n_ensemble: int = 1
+    wall_views: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -326,6 +338,8 @@ class AcfOptions:
         _check(self.shape_share >= 1, "shape_share must be >= 1", self.shape_share)
         _check(isinstance(self.vp_lines, bool), "vp_lines must be true or false",
                self.vp_lines)
+        _check(isinstance(self.wall_views, bool), "wall_views must be true or false",
+               self.wall_views)
         _check(isinstance(self.n_ensemble, int) and 1 <= self.n_ensemble <= 16,
                "n_ensemble must be an integer in 1..16", self.n_ensemble)
         _check(self.n_ensemble == 1 or self.filters is None,
@@ -396,6 +410,7 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("casc_margin", 0.0)  # files from before the option: the trace as fitted
     data.setdefault("window_cover", None)  # files from before the option: 10th percentile
     data.setdefault("vp_lines", False)  # files from before the option: no line channels
+    data.setdefault("wall_views", False)  # files from before the option: the image only
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

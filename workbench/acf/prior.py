@@ -42,6 +42,8 @@ __all__ = [
     "prior_channels",
     "line_channels",
     "recover_line_channels",
+    "image_lines",
+    "ImageLines",
     "prior_stack",
     "overlay_image",
     "gate_mask",
@@ -166,8 +168,31 @@ def line_channels(segments: np.ndarray, membership: np.ndarray, shape: tuple[int
     return out.transpose(1, 2, 0)
 
 
-#: Per image: its segments (pixels of the full image) and their vanishing directions.
-_SEGMENT_CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+@dataclass(frozen=True)
+class ImageLines:
+    """The segments of an image and its vanishing points, in pixels of the full image.
+
+    Attributes
+    ----------
+    segments : (S, 4) float64 ndarray, ``(x0, y0, x1, y1)``
+    membership : (S,) int ndarray, vanishing direction of each segment (-1 none)
+    directions : (3, 3) ndarray or None, unit vanishing directions in the camera
+        frame (vertical, lateral, depth); None when no vanishing points were found
+    focal : float, focal length in pixels (0 when not found)
+    principal_point : (2,) ndarray, ``(cx, cy)`` in pixels
+    scale : float, the scale at which they were found (:data:`LINE_SIDE_PX`)
+    """
+
+    segments: np.ndarray
+    membership: np.ndarray
+    directions: np.ndarray | None
+    focal: float
+    principal_point: np.ndarray
+    scale: float
+
+
+#: Per image: its segments and vanishing points (:class:`ImageLines`).
+_SEGMENT_CACHE: OrderedDict[str, ImageLines] = OrderedDict()
 
 
 def _recall(cache: OrderedDict, key: str) -> Any:
@@ -185,21 +210,14 @@ def _remember(cache: OrderedDict, key: str, value: Any, size: int) -> None:
         cache.popitem(last=False)
 
 
-def recover_line_channels(image: np.ndarray, *, cache_size: int = 4096) -> np.ndarray:
-    """:func:`line_channels` of an image: its segments and vanishing points, cached per image.
+def image_lines(image: np.ndarray, *, cache_size: int = 4096) -> ImageLines:
+    """The segments and vanishing points of an image, found once and cached per image.
 
     The segments (:func:`workbench.layout.lines.detect_lines`) and their vanishing
     directions (:func:`workbench.layout.vanishing.estimate_vanishing_points`) are
     found with the image's longer side scaled to :data:`LINE_SIDE_PX` (the scale of
-    the layout recovery), then drawn 2 px wide at that scale into the full image.
-    Without vanishing points every channel is 0. The segments, a few kB per image,
-    are kept for the last ``cache_size`` images and drawn again on each call (about
-    1 ms): training prepares its images once per stage, and the drawn channels of
-    900 images would not fit in memory.
-
-    Returns
-    -------
-    (H, W, 3) float32 ndarray (vertical, lateral, depth)
+    the layout recovery) and given in pixels of the full image. They are a few kB per
+    image and kept for the last ``cache_size`` images.
     """
     import cv2
 
@@ -217,9 +235,30 @@ def recover_line_channels(image: np.ndarray, *, cache_size: int = 4096) -> np.nd
         segs = detect_lines(small).segments
         vps = estimate_vanishing_points(segs, small.shape[:2])
         membership = vps.membership if vps.found else np.full(len(segs), -1)
-        hit = (np.asarray(segs, float).reshape(-1, 4) / s, np.asarray(membership))
+        hit = ImageLines(np.asarray(segs, float).reshape(-1, 4) / s, np.asarray(membership),
+                         vps.directions if vps.found else None,
+                         float(vps.focal) / s if vps.found else 0.0,
+                         np.asarray(vps.principal_point, float) / s if vps.found
+                         else np.array([w / 2, h / 2]), s)
         _remember(_SEGMENT_CACHE, key, hit, cache_size)
-    return line_channels(hit[0], hit[1], (h, w), width=max(1, round(2 / s)))
+    return hit
+
+
+def recover_line_channels(image: np.ndarray, *, cache_size: int = 4096) -> np.ndarray:
+    """:func:`line_channels` of an image from its :func:`image_lines`.
+
+    The segments are drawn 2 px wide at the scale they were found at into the full
+    image. Without vanishing points every channel is 0. Only the segments are
+    cached, and drawn again on each call (about 1 ms): training prepares its images
+    once per stage, and the drawn channels of 900 images would not fit in memory.
+
+    Returns
+    -------
+    (H, W, 3) float32 ndarray (vertical, lateral, depth)
+    """
+    hit = image_lines(image, cache_size=cache_size)
+    return line_channels(hit.segments, hit.membership, image.shape[:2],
+                         width=max(1, round(2 / hit.scale)))
 
 
 def prior_stack(image: np.ndarray, conf: np.ndarray, vp_lines: bool = False) -> np.ndarray:

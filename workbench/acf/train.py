@@ -620,6 +620,8 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
         opts = replace(opts, pyramid=replace(opts.pyramid, n_oct_up=1))
     if opts.vp_lines and prior != "prior":  # line channels are part of the prior mode
         opts = replace(opts, vp_lines=False)
+    if opts.wall_views and prior != "prior":  # so are the wall views
+        opts = replace(opts, wall_views=False)
     images = _Images(dataset, prior, n_jobs, layouts=layouts, vp_lines=opts.vp_lines)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:

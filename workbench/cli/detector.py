@@ -95,6 +95,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
+    d.add_argument("--wall-views", action="store_true",
+                   help="prior-mode models: detect also in a view facing each wall seen "
+                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
+                        "session')")
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -110,6 +114,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
+    e.add_argument("--wall-views", action="store_true",
+                   help="prior-mode models: detect also in a view facing each wall seen "
+                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
+                        "session')")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--json", action="store_true", help="print JSON")
@@ -224,9 +232,15 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None):
+def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None,
+                  wall_views: bool = False):
     """The detector at another soft-cascade operating point (``None``: as trained)."""
     change = {}
+    if wall_views:
+        if detector.prior != "prior":
+            raise WorkbenchError(f"--wall-views needs a model of the prior mode; this one is "
+                                 f"{detector.prior!r}")
+        change["wall_views"] = True
     if casc_thr is not None:
         if not np.isfinite(casc_thr):
             raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
@@ -244,7 +258,8 @@ def run_detect(args: argparse.Namespace) -> int:
     from workbench.fileio import atomic_write_json
     from workbench.imageio import read_image, write_image
 
-    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin)
+    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
+                        args.wall_views)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.images:
@@ -264,7 +279,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf import load_detector
     from workbench.acf.evaluate import evaluate_detector
 
-    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin)
+    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
+                        args.wall_views)
     data = _load_data(args.data)
     res = evaluate_detector(det, data, iou=args.iou)
     n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
