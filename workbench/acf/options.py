@@ -264,8 +264,8 @@ class AcfOptions:
         (False): on real doors, 3-fold, four detectors of the recipe rose by +0.010 to
         +0.019 AP (e.g. 0.278 -> 0.289; at ``casc_thr`` -10 0.295 -> 0.308), maximum
         recall up in every fold; on rendered doors -0.009 (docs/acf.md, "Eleventh
-        session"). Costs about one more detection per oblique wall (~0.16 s per
-        photo). Model files from before the option load with False.
+        session"). Costs a detection per oblique wall (0.01-0.17 s more per photo
+        there). Model files from before the option load with False.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
