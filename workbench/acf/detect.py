@@ -395,6 +395,8 @@ class Detector:
             return []
         out: list[Box] = []
         for view in wall_views(lines.directions, lines.focal, lines.principal_point, conf):
+            if view.size[1] < self.min_ds[0] or view.size[0] < self.min_ds[1]:
+                continue  # smaller than every window
             v_img = warp_view(image, view)
             v_conf = warp_view(conf, view)
             v_extra = prior_channels(v_conf)
@@ -403,8 +405,6 @@ class Detector:
                 v_extra = np.concatenate(
                     [v_extra, line_channels(segs, member, v_img.shape[:2],
                                             width=max(1, round(2 / lines.scale)))], axis=2)
-            if v_img.shape[0] < self.min_ds[0] or v_img.shape[1] < self.min_ds[1]:
-                continue
             found = self.detect_pyramid(self.pyramid(v_img, v_extra), conf=v_conf)
             if not found:
                 continue
