@@ -83,7 +83,7 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
                  "--n-jitter", "2", "--tree-depth", "3", "--n-ensemble", "2",
-                 "--out", str(model)]) == 0
+                 "--thin-stretch", "3", "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
     assert det.options.n_jitter == 2 and det.options.tree_depth == 3
@@ -95,6 +95,9 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     assert "--photometric 0.2" in command and "--no-box-regression" in command
     assert "--casc-recall 0.9" in command and "--n-jitter 2" in command
     assert "--tree-depth 3" in command and "--n-ensemble 2" in command
+    # the toy doors (w/h 0.3-0.6) have no thin boxes: the option is kept, no thin models
+    assert det.options.thin_stretch == 3.0 and "--thin-stretch 3" in command
+    assert "skipped" in det.metadata["thin"] and det.stretches == []
 
 
 def test_casc_recall_none_trains_the_toolbox_constant_cascade(coco_dir, tmp_path):

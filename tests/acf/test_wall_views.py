@@ -143,7 +143,7 @@ def test_view_detections_are_mapped_back_into_the_image(corridor, monkeypatch):
     # every view "finds" one box in its middle: the result is that box, mapped back
     sizes = []
 
-    def one_box(self, pyr, *, conf=None, min_score=None):
+    def one_box(self, pyr, *, conf=None, min_score=None, stretched=None):
         w, h = pyr.image_size[1], pyr.image_size[0]
         sizes.append((w, h))
         return [Box(w / 4, h / 4, w / 2, h / 2, label="door", score=0.7,
@@ -167,8 +167,8 @@ def test_wall_views_pool_with_the_image_detections_by_nms(corridor, monkeypatch)
                                                                score=0.9)]
     view = [Box(12, 12, 40, 80, label="door", score=0.8, extra={"acf_view": "left"}),
             Box(100, 100, 20, 20, label="sign", score=0.3, extra={"acf_view": "left"})]
-    monkeypatch.setattr(Detector, "detect_pyramid", lambda self, pyr, conf=None, min_score=None:
-                        list(base))
+    monkeypatch.setattr(Detector, "detect_pyramid",
+                        lambda self, pyr, conf=None, min_score=None, stretched=None: list(base))
     monkeypatch.setattr(Detector, "detect_wall_views", lambda self, image, conf: list(view))
     on = det.with_options(wall_views=True)
     got = on.detect(img, layout=conf)

@@ -309,11 +309,23 @@ class Detector:
                 raise WorkbenchError(f"with LDCF filters model_ds_pad must be multiples of "
                                      f"2 * shrink = {grid}, got {bad}; re-train the model")
 
+    def _group(self, stretch: float) -> list[ShapeModel]:
+        """The models scanned on the image stretched by ``stretch`` (1: the image)."""
+        return [m for m in self.models if m.spec.stretch == stretch]
+
+    @property
+    def stretches(self) -> list[float]:
+        """Horizontal stretches of the thin-object models (:mod:`workbench.acf.thin`)."""
+        return sorted({m.spec.stretch for m in self.models} - {1.0})
+
     @property
     def min_ds(self) -> tuple[int, int]:
-        """Smallest object window (h, w) over the models, pixels."""
-        return (min(m.spec.model_ds[0] for m in self.models),
-                min(m.spec.model_ds[1] for m in self.models))
+        """Smallest object window (h, w) over the models of the image, pixels."""
+        return self._min_ds(1.0)
+
+    def _min_ds(self, stretch: float) -> tuple[int, int]:
+        group = self._group(stretch)
+        return (min(m.spec.model_ds[0] for m in group), min(m.spec.model_ds[1] for m in group))
 
     @property
     def pad(self) -> tuple[int, int]:
@@ -322,8 +334,12 @@ class Detector:
         With LDCF filters it is rounded up to a multiple of ``2 * shrink``, so that
         the padding stays whole cells of the decorrelated channels.
         """
-        py = max((m.spec.model_ds_pad[0] - m.spec.model_ds[0]) // 2 for m in self.models)
-        px = max((m.spec.model_ds_pad[1] - m.spec.model_ds[1]) // 2 for m in self.models)
+        return self._pad(1.0)
+
+    def _pad(self, stretch: float) -> tuple[int, int]:
+        group = self._group(stretch)
+        py = max((m.spec.model_ds_pad[0] - m.spec.model_ds[0]) // 2 for m in group)
+        px = max((m.spec.model_ds_pad[1] - m.spec.model_ds[1]) // 2 for m in group)
         if self.filters is not None:
             g = 2 * self.options.channels.shrink
             py, px = -(-py // g) * g, -(-px // g) * g
@@ -343,12 +359,32 @@ class Detector:
             return overlay_image(image, conf), None, conf
         return image, prior_stack(image, conf, self.options.vp_lines), conf
 
-    def pyramid(self, image: np.ndarray, extra: np.ndarray | None = None) -> Pyramid:
-        """The shared channel pyramid of a prepared image (decorrelated with LDCF filters)."""
-        pyr = chns_pyramid(image, min_ds=self.min_ds, pad=self.pad,
+    def pyramid(self, image: np.ndarray, extra: np.ndarray | None = None, *,
+                stretch: float = 1.0) -> Pyramid:
+        """The shared channel pyramid of a prepared image (decorrelated with LDCF filters).
+
+        With ``stretch`` != 1 it is the pyramid of the thin-object models of that stretch,
+        for an image already stretched (:meth:`stretched_pyramids`).
+        """
+        pyr = chns_pyramid(image, min_ds=self._min_ds(stretch), pad=self._pad(stretch),
                            channel_options=self.options.channels,
                            options=self.options.pyramid, extra=extra)
         return pyr if self.filters is None else decorrelate(pyr, self.filters)
+
+    def stretched_pyramids(self, image: np.ndarray, extra: np.ndarray | None = None
+                           ) -> dict[float, Pyramid]:
+        """Pyramids of the prepared image stretched for each thin-object stretch."""
+        from workbench.acf.thin import stretch_image
+
+        out = {}
+        for s in self.stretches:
+            img = stretch_image(image, s)
+            h, w = img.shape[:2]
+            mh, mw = self._min_ds(s)
+            if h >= mh and w >= mw:
+                out[s] = self.pyramid(img, None if extra is None else stretch_image(extra, s),
+                                      stretch=s)
+        return out
 
     def detect(self, image: np.ndarray, *, layout: Any = None,
                min_score: float | None = None) -> list[Box]:
@@ -373,9 +409,11 @@ class Detector:
             return []
         prepared, extra, conf = self.prepare(img, layout)
         pyr = self.pyramid(prepared, extra)
+        thin = self.stretched_pyramids(prepared, extra) if self.stretches else None
         if not (self.options.wall_views and self.prior == "prior"):
-            return self.detect_pyramid(pyr, conf=conf, min_score=min_score)
-        boxes = self.detect_pyramid(pyr, conf=conf) + self.detect_wall_views(img, conf)
+            return self.detect_pyramid(pyr, conf=conf, min_score=min_score, stretched=thin)
+        boxes = (self.detect_pyramid(pyr, conf=conf, stretched=thin)
+                 + self.detect_wall_views(img, conf))
         return self._pooled(boxes, min_score)
 
     def detect_wall_views(self, image: np.ndarray, conf: np.ndarray) -> list[Box]:
@@ -430,20 +468,35 @@ class Detector:
         return out
 
     def detect_pyramid(self, pyr: Pyramid, *, conf: np.ndarray | None = None,
-                       min_score: float | None = None) -> list[Box]:
-        """Detections on a computed pyramid (see :meth:`detect`)."""
+                       min_score: float | None = None,
+                       stretched: dict[float, Pyramid] | None = None) -> list[Box]:
+        """Detections on a computed pyramid (see :meth:`detect`).
+
+        ``stretched`` holds the pyramids of the thin-object models by stretch
+        (:meth:`stretched_pyramids`); without it those models are not scanned.
+        """
         o = self.options
         out: list[Box] = []
-        scans = scan_pyramid_models(pyr, self.models, stride=o.stride, casc_thr=o.casc_thr,
-                                    cache=self._cache, casc_margin=o.casc_margin)
+        pyramids = {1.0: pyr, **(stretched or {})}
+        scans: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for s, p in pyramids.items():
+            idx = [k for k, m in enumerate(self.models) if m.spec.stretch == s]
+            cache = self._cache if s == 1.0 else self._cache.setdefault(("stretch", s), {})
+            found = scan_pyramid_models(p, [self.models[k] for k in idx], stride=o.stride,
+                                        casc_thr=o.casc_thr, cache=cache,
+                                        casc_margin=o.casc_margin)
+            scans.update(zip(idx, found, strict=True))
         for label in self.classes:
             boxes, raw, conf_s, which = [], [], [], []
             for k, m in enumerate(self.models):
-                if m.spec.label != label:
+                if m.spec.label != label or k not in scans:
                     continue
                 b, s, where = scans[k]
+                p = pyramids[m.spec.stretch]
                 if m.regressor is not None and len(b):
-                    b = clip_boxes(m.regressor.refine(pyr, m.spec, b, where), pyr.image_size)
+                    b = clip_boxes(m.regressor.refine(p, m.spec, b, where), p.image_size)
+                if m.spec.stretch != 1.0:  # back to the pixels of the image
+                    b = b / np.array([m.spec.stretch, 1.0, m.spec.stretch, 1.0])
                 a, c = m.calibration
                 boxes.append(b)
                 raw.append(s)

@@ -56,7 +56,7 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
         models.append({"label": m.spec.label, "aspect": m.spec.aspect,
                        "model_ds": list(m.spec.model_ds), "model_ds_pad": list(m.spec.model_ds_pad),
                        "calibration": list(m.calibration), "n_weak": m.trees.n_weak,
-                       "n_pos": m.n_pos, "n_neg": m.n_neg})
+                       "n_pos": m.n_pos, "n_neg": m.n_neg, "stretch": m.spec.stretch})
         if m.rejection is not None:  # rejection trace (optional; older files have none)
             arrays[f"m{k}_rejection"] = np.asarray(m.rejection, np.float32)
         if m.regressor is not None:  # box regression (optional; older files have none)
@@ -167,7 +167,10 @@ def load_detector(path: str | Path | None = None) -> Detector:
             trees = BoostedTrees(arrays[f"m{k}_fids"], arrays[f"m{k}_thrs"], arrays[f"m{k}_hs"],
                                  arrays[f"m{k}_losses"])
             spec = ShapeSpec(m["label"], float(m["aspect"]), tuple(m["model_ds"]),
-                             tuple(m["model_ds_pad"]))
+                             tuple(m["model_ds_pad"]), float(m.get("stretch", 1.0)))
+            if not np.isfinite(spec.stretch) or spec.stretch < 1:
+                raise WorkbenchError(f"model {k} has stretch {spec.stretch}; it must be a "
+                                     f"number >= 1", path=json_path)
             if not _complete_trees(trees):
                 raise WorkbenchError(f"model {k} arrays have the wrong shape: fids "
                                      f"{trees.fids.shape}, thrs {trees.thrs.shape}, hs "

@@ -266,6 +266,16 @@ class AcfOptions:
         recall up in every fold; on rendered doors -0.009 (docs/acf.md, "Eleventh
         session"). Costs a detection per oblique wall (0.01-0.17 s more per photo
         there). Model files from before the option load with False.
+    thin_stretch : float or None
+        Train thin-object models too: aspect models for the boxes with w/h below
+        ``thin_aspect`` (doors seen nearly edge-on), trained and scanned on the
+        image stretched horizontally by this factor, so that such a door is this
+        many times more cells across (:mod:`workbench.acf.thin`; e.g. 3). None
+        (default): none. Costs about a second training on images ``thin_stretch``
+        times wider, and at detection a pyramid of the stretched image. Rendered
+        fully visible doors, 300 / 100 scenes: see docs/acf.md, "Eleventh session".
+    thin_aspect : float
+        The w/h below which a box trains the thin-object models (0.2).
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -313,6 +323,8 @@ class AcfOptions:
     vp_lines: bool = True
     n_ensemble: int = 1
     wall_views: bool = False
+    thin_stretch: float | None = None
+    thin_aspect: float = 0.2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -340,6 +352,11 @@ class AcfOptions:
                self.vp_lines)
         _check(isinstance(self.wall_views, bool), "wall_views must be true or false",
                self.wall_views)
+        _check(self.thin_stretch is None or (isinstance(self.thin_stretch, (int, float))
+                                             and 1 < self.thin_stretch <= 8),
+               "thin_stretch must be None or a number in (1, 8]", self.thin_stretch)
+        _check(isinstance(self.thin_aspect, (int, float)) and 0 < self.thin_aspect <= 1,
+               "thin_aspect must be in (0, 1]", self.thin_aspect)
         _check(isinstance(self.n_ensemble, int) and 1 <= self.n_ensemble <= 16,
                "n_ensemble must be an integer in 1..16", self.n_ensemble)
         _check(self.n_ensemble == 1 or self.filters is None,
@@ -411,6 +428,8 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("window_cover", None)  # files from before the option: 10th percentile
     data.setdefault("vp_lines", False)  # files from before the option: no line channels
     data.setdefault("wall_views", False)  # files from before the option: the image only
+    data.setdefault("thin_stretch", None)  # files from before the option: no thin models
+    data.setdefault("thin_aspect", 0.2)
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

@@ -32,12 +32,16 @@ class ShapeSpec:
     aspect : float, w / h of the object window
     model_ds : (h, w) int, object window in pixels
     model_ds_pad : (h, w) int, window with context in pixels (multiples of shrink)
+    stretch : float, horizontal stretch of the image the window is scanned on (1: the
+        image itself; > 1: a thin-object model, :mod:`workbench.acf.thin`); the
+        window and aspect are in pixels of that stretched image
     """
 
     label: str
     aspect: float
     model_ds: tuple[int, int]
     model_ds_pad: tuple[int, int]
+    stretch: float = 1.0
 
 
 def _lloyd(la: np.ndarray, centres: np.ndarray, iterations: int = 50) -> np.ndarray:

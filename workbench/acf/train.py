@@ -53,6 +53,7 @@ from workbench.acf.prior import (
 )
 from workbench.acf.pyramid import Pyramid, estimate_lambdas
 from workbench.acf.shapes import ShapeSpec, assign_shapes, shape_specs
+from workbench.acf.thin import StretchedDataset, add_thin_models, stretch_image
 from workbench.annotation import Annotation
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
@@ -384,8 +385,23 @@ class _Images:
         hit = self.prepared.get(i)
         if hit is not None:
             return hit[0], None if hit[1] is None else hit[1].astype(np.float32)
-        img = self.image(i)
-        ann = self.dataset.annotation(i)
+        stretched = isinstance(self.dataset, StretchedDataset)
+        if stretched:
+            # the layout and line channels of the image itself, stretched with it
+            source, factor = self.dataset.source, self.dataset.factor
+            out = self._apply_mode(as_rgb_uint8(source.image(i)), source.annotation(i))
+            out = (stretch_image(out[0], factor),
+                   None if out[1] is None else stretch_image(out[1], factor))
+        else:
+            out = self._apply_mode(self.image(i), self.dataset.annotation(i))
+        size = out[0].nbytes + (0 if out[1] is None else out[1].nbytes)
+        if (stretched or i in self.cache) and size <= self.budget:
+            self.prepared[i] = out
+            self.budget -= size
+        return out[0], None if out[1] is None else out[1].astype(np.float32)
+
+    def _apply_mode(self, img: np.ndarray, ann: Any) -> tuple[np.ndarray, np.ndarray | None]:
+        """The image the channels see and the prior channels (float16) of the mode."""
         has = ann.layout is not None and (ann.layout.label_map is not None
                                           or ann.layout.fields is not None
                                           or bool(ann.layout.polygons))
@@ -395,14 +411,8 @@ class _Images:
             # the layout detect() uses when none is given: train and test alike
             conf = recover_confidences(img)
         if self.prior == "overlay":
-            out: tuple[np.ndarray, np.ndarray | None] = (overlay_image(img, conf), None)
-        else:
-            out = (img, prior_stack(img, conf, self.vp_lines).astype(np.float16))
-        size = out[0].nbytes + (0 if out[1] is None else out[1].nbytes)
-        if i in self.cache and size <= self.budget:
-            self.prepared[i] = out
-            self.budget -= size
-        return out[0], None if out[1] is None else out[1].astype(np.float32)
+            return overlay_image(img, conf), None
+        return img, prior_stack(img, conf, self.vp_lines).astype(np.float16)
 
     def map(self, fn, indices: Sequence[int]) -> Iterator[Any]:
         """``fn(i, image, extra)`` over indices, two images in flight."""
@@ -491,7 +501,14 @@ def train_detector(
                                   progress=progress, rng=seed, negatives=negatives,
                                   n_jobs=n_jobs, layouts=layouts, box_regression=box_regression))
             opts = members[0].options  # one pyramid: the first member's lambdas for all
-    return members[0] if len(members) == 1 else pooled_detector(members)
+        detector = members[0] if len(members) == 1 else pooled_detector(members)
+        if opts.thin_stretch is not None:
+            detector = add_thin_models(detector, dataset, stretch=opts.thin_stretch,
+                                       max_aspect=opts.thin_aspect,
+                                       min_boxes=opts.min_shape_boxes, progress=progress,
+                                       rng=member_seeds(rng, 1)[0], n_jobs=n_jobs,
+                                       layouts=layouts, box_regression=box_regression)
+    return detector
 
 
 def member_seeds(rng: int | np.random.Generator | None, n: int) -> list[Any]:
@@ -817,6 +834,10 @@ def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0
 
     if not 0 < recall <= 1:
         raise WorkbenchError(f"casc_recall must be in (0, 1], got {recall}")
+    if detector.stretches:
+        raise WorkbenchError("calibrate_cascade does not fit thin-object models (their "
+                             "pyramid is of the stretched image); train the detector with "
+                             "casc_recall instead")
     gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
     with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
     if not with_pos:

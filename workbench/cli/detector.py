@@ -57,6 +57,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --prior prior: three more channels, the line segments of each "
                         "vanishing direction (default on; docs/acf.md: real doors 0.203 -> "
                         "0.258); --no-vp-lines leaves them out")
+    t.add_argument("--thin-stretch", type=float, default=None, metavar="S",
+                   help="also train thin-object models (boxes with w/h below 0.2, e.g. doors "
+                        "seen edge-on) on the images stretched S times horizontally, e.g. 3 "
+                        "(default: none; docs/acf.md, 'Eleventh session')")
     t.add_argument("--tree-depth", type=int, default=None, metavar="D",
                    help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
                         "setting; its Caltech detectors use 4-5)")
@@ -164,7 +168,8 @@ def run_train(args: argparse.Namespace) -> int:
                       n_ensemble=base.n_ensemble if args.n_ensemble is None else args.n_ensemble,
                       casc_recall=casc_recall, filters=filters,
                       tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth,
-                      vp_lines=base.vp_lines if args.vp_lines is None else args.vp_lines)
+                      vp_lines=base.vp_lines if args.vp_lines is None else args.vp_lines,
+                      thin_stretch=args.thin_stretch)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -189,6 +194,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --tree-depth {args.tree_depth}"
     if args.vp_lines is not None:
         extra += " --vp-lines" if args.vp_lines else " --no-vp-lines"
+    if args.thin_stretch is not None:
+        extra += f" --thin-stretch {args.thin_stretch:g}"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(
