@@ -16,6 +16,8 @@ these models scan a pyramid of the stretched image; their boxes are divided back
 ``s`` and pooled with the others by the class's NMS (:meth:`Detector.detect`). Their
 :class:`~workbench.acf.shapes.ShapeSpec` carries the stretch, so they are saved and
 loaded with the rest of the model (``AcfOptions.thin_stretch``, :func:`add_thin_models`).
+Their negatives are mined from the stretched training images only, and the wall views
+(``AcfOptions.wall_views``) do not scan them.
 """
 
 from __future__ import annotations
@@ -126,7 +128,7 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
     Detector (a new one; ``metadata["thin"]`` records the stretch, the aspect bound, the
     boxes per class and the training time)
     """
-    from workbench.acf.train import _train
+    from workbench.acf.train import _layouts_on_disk, _train
 
     if not np.isfinite(stretch) or stretch <= 1:
         raise WorkbenchError(f"the thin-object stretch must be a number > 1, got {stretch}")
@@ -142,9 +144,11 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
         info["skipped"] = f"no class has {min_boxes} boxes with w/h below {max_aspect:g}"
         return replace(detector, metadata={**detector.metadata, "thin": info})
     opts = replace(o, thin_stretch=None, auto_upsample=False, n_ensemble=1, wall_views=False)
-    thin = _train(StretchedDataset(dataset, stretch, max_aspect), classes=classes, options=opts,
-                  prior=detector.prior, progress=progress, rng=rng, negatives=None,
-                  n_jobs=n_jobs, layouts=layouts, box_regression=box_regression)
+    with _layouts_on_disk(detector.prior):  # one layout per image for all stages
+        thin = _train(StretchedDataset(dataset, stretch, max_aspect), classes=classes,
+                      options=opts, prior=detector.prior, progress=progress, rng=rng,
+                      negatives=None, n_jobs=n_jobs, layouts=layouts,
+                      box_regression=box_regression)
     models = [replace(m, spec=replace(m.spec, stretch=float(stretch))) for m in thin.models]
     info.update(n_models=len(models), train_seconds=thin.metadata.get("train_seconds"),
                 n_positives=thin.metadata.get("n_positives"))
