@@ -1,17 +1,17 @@
 """Thin-object models on rendered doors: AP without and with them, side by side in one run.
 
-Trains a detector on rendered fully visible doors (the reproduction's ``doors`` preset,
-``visibility=full``), evaluates it on held-out scenes, adds thin-object models
-(:func:`workbench.acf.thin.add_thin_models`: boxes with w/h below ``--max-aspect``
-trained and scanned on the images stretched ``--stretch`` times horizontally) and
-evaluates again. Prints AP (VOC), LAMR, maximum recall, the doors thinner than the
+Trains a detector on rendered fully (or ``--visibility partial``: partially) visible
+doors (the reproduction's ``doors`` preset), evaluates it on held-out scenes, adds
+thin-object models (:func:`workbench.acf.thin.add_thin_models`: boxes with w/h below
+``--max-aspect`` trained and scanned on the images stretched ``--stretch`` times
+horizontally) and evaluates again. Prints AP (VOC), LAMR, maximum recall, the doors thinner than the
 bound and the times. With the reproduction's disk caches
 (``WORKBENCH_RENDER_CACHE``, ``WORKBENCH_LAYOUT_CACHE``) the scenes and layouts of a
 full run are reused.
 
 Usage: ``python benchmarks/bench_thin_doors.py [--train 300] [--test 100]
 [--test-seed 1000 [--test-seed 2000]] [--prior prior] [--stretch 3] [--max-aspect 0.2]
-[--width 640 --height 480] [--save DIR]``
+[--visibility full|partial] [--width 640 --height 480] [--save DIR]``
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from workbench.experiments.detection import evaluate_detector_on
 
 def _spec(n: int, seed: int, args: argparse.Namespace) -> str:
     return (f"synth:doors?n={n}&seed={seed}&width={args.width}&height={args.height}"
-            f"&visibility=full")
+            f"&visibility={args.visibility}")
 
 
 def main() -> None:
@@ -43,6 +43,8 @@ def main() -> None:
     ap.add_argument("--prior", default="prior", choices=("raw", "overlay", "prior"))
     ap.add_argument("--stretch", type=float, default=3.0)
     ap.add_argument("--max-aspect", type=float, default=0.2)
+    ap.add_argument("--visibility", default="full", choices=("full", "partial"),
+                    help="the reproduction's fully or partially visible doors (default full)")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--save", default=None, metavar="DIR",

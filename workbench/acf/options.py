@@ -273,7 +273,9 @@ class AcfOptions:
         many times more cells across (:mod:`workbench.acf.thin`; e.g. 3). None
         (default): none. Costs about a second training on images ``thin_stretch``
         times wider, and at detection a pyramid of the stretched image. Rendered
-        fully visible doors, 300 / 100 scenes: see docs/acf.md, "Eleventh session".
+        fully visible doors at the thesis's size (900 / 300 scenes, ``raw``): AP 0.925
+        -> 0.969, LAMR 0.126 -> 0.066; real doors: no gain (docs/acf.md, "Eleventh
+        session: thin-object models on the stretched image").
     thin_aspect : float
         The w/h below which a box trains the thin-object models (0.2).
     filters : (w_filter, n_filter) or None
