@@ -52,7 +52,8 @@ def main() -> None:
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     train = load(_spec(args.train, args.seed, args))
-    n_thin = thin_box_counts(train, ["door"], args.max_aspect, 8.0)["door"]
+    n_thin = thin_box_counts(train, ["door"], args.max_aspect, 8.0,
+                             stretch=args.stretch)["door"]
     n_all = sum(1 for a in train.annotations() for b in a.boxes if b.label == "door")
     print(f"{train.name}  prior={args.prior}  stretch={args.stretch:g}  "
           f"thin doors {n_thin} of {n_all}", flush=True)

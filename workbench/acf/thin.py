@@ -99,15 +99,19 @@ class StretchedDataset(Dataset):
 
 
 def thin_box_counts(dataset: Dataset, classes: list[str], max_aspect: float,
-                    min_box_px: float) -> dict[str, int]:
-    """Boxes per class that a thin-object model would train on (w/h below ``max_aspect``)."""
-    counts = dict.fromkeys(classes, 0)
-    for a in dataset.annotations():
-        for b in a.boxes:
-            if (b.label in counts and not b.ignore and b.visible_fraction >= 0.5
-                    and min(b.w, b.h) >= min_box_px and _is_thin(b, max_aspect)):
-                counts[b.label] += 1
-    return counts
+                    min_box_px: float, *, stretch: float = 3.0) -> dict[str, int]:
+    """Positives per class that thin-object models of ``stretch`` would train on.
+
+    The training's own rule (:func:`workbench.acf.train._collect_boxes`) on
+    ``StretchedDataset(dataset, stretch, max_aspect)``: the thin boxes at least half
+    visible, not ignored, and at least ``min_box_px`` wide and high once stretched.
+    """
+    from workbench.acf.options import AcfOptions
+    from workbench.acf.train import _collect_boxes
+
+    gts, _ = _collect_boxes(StretchedDataset(dataset, stretch, max_aspect), classes,
+                            AcfOptions(min_box_px=min_box_px))
+    return {c: int(sum(len(g.pos[c]) for g in gts)) for c in classes}
 
 
 def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
@@ -137,7 +141,8 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
     if any(m.spec.stretch != 1 for m in detector.models):
         raise WorkbenchError("the detector already has thin-object models")
     o = detector.options
-    counts = thin_box_counts(dataset, list(detector.classes), max_aspect, o.min_box_px)
+    counts = thin_box_counts(dataset, list(detector.classes), max_aspect, o.min_box_px,
+                             stretch=stretch)
     classes = [c for c in detector.classes if counts[c] >= min_boxes]
     info: dict[str, Any] = {"stretch": stretch, "max_aspect": max_aspect, "boxes": counts}
     if not classes:
