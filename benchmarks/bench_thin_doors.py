@@ -11,7 +11,11 @@ full run are reused.
 
 Usage: ``python benchmarks/bench_thin_doors.py [--train 300] [--test 100]
 [--test-seed 1000 [--test-seed 2000]] [--prior prior] [--stretch 3] [--max-aspect 0.2]
-[--visibility full|partial] [--width 640 --height 480] [--save DIR]``
+[--visibility full|partial] [--images thin|all] [--shapes 2] [--load DIR]
+[--width 640 --height 480] [--save DIR]``
+
+``--load DIR`` takes the main detector from ``DIR/main.npz`` (a ``--save`` of an
+earlier run) instead of training it, to compare thin-model settings on one detector.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import time
 import warnings
 from pathlib import Path
 
-from workbench.acf import train_detector
+from workbench.acf import load_detector, train_detector
 from workbench.acf.thin import add_thin_models, thin_box_counts
 from workbench.datasets import load
 from workbench.experiments.detection import evaluate_detector_on
@@ -47,8 +51,14 @@ def main() -> None:
                     help="the reproduction's fully or partially visible doors (default full)")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--images", default="thin", choices=("thin", "all"),
+                    help="images the thin models train on (AcfOptions.thin_images)")
+    ap.add_argument("--shapes", type=int, default=2,
+                    help="thin aspect models per class, 0 = n_shapes's rule (thin_shapes)")
     ap.add_argument("--save", default=None, metavar="DIR",
                     help="write DIR/main.npz and DIR/thin.npz")
+    ap.add_argument("--load", default=None, metavar="DIR",
+                    help="take the main detector from DIR/main.npz instead of training it")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     train = load(_spec(args.train, args.seed, args))
@@ -58,14 +68,19 @@ def main() -> None:
     print(f"{train.name}  prior={args.prior}  stretch={args.stretch:g}  "
           f"thin doors {n_thin} of {n_all}", flush=True)
     t0 = time.perf_counter()
-    main_det = train_detector(train, classes=["door"], prior=args.prior, progress=False,
-                              rng=args.seed)
+    if args.load:
+        main_det = load_detector(Path(args.load) / "main.npz")
+    else:
+        main_det = train_detector(train, classes=["door"], prior=args.prior, progress=False,
+                                  rng=args.seed)
     t_main = time.perf_counter() - t0
     t0 = time.perf_counter()
     thin_det = add_thin_models(main_det, train, stretch=args.stretch,
-                               max_aspect=args.max_aspect, rng=args.seed)
+                               max_aspect=args.max_aspect, rng=args.seed, images=args.images,
+                               n_shapes=args.shapes or None)
     t_thin = time.perf_counter() - t0
-    print(f"train {t_main:.0f} s, thin models {t_thin:.0f} s: {thin_det.metadata['thin']}",
+    verb = "load" if args.load else "train"
+    print(f"{verb} {t_main:.0f} s, thin models {t_thin:.0f} s: {thin_det.metadata['thin']}",
           flush=True)
     if args.save:
         Path(args.save).mkdir(parents=True, exist_ok=True)

@@ -83,7 +83,7 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
                  "--n-jitter", "2", "--tree-depth", "3", "--n-ensemble", "2",
-                 "--thin-stretch", "3", "--out", str(model)]) == 0
+                 "--thin-stretch", "3", "--thin-images", "all", "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
     assert det.options.n_jitter == 2 and det.options.tree_depth == 3
@@ -97,6 +97,7 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     assert "--tree-depth 3" in command and "--n-ensemble 2" in command
     # the toy doors (w/h 0.3-0.6) have no thin boxes: the option is kept, no thin models
     assert det.options.thin_stretch == 3.0 and "--thin-stretch 3" in command
+    assert det.options.thin_images == "all" and "--thin-images all" in command
     assert "skipped" in det.metadata["thin"] and det.stretches == []
 
 

@@ -10,7 +10,7 @@ import pytest
 from workbench.acf import AcfOptions, load_detector, train_detector
 from workbench.acf.detect import Detector
 from workbench.acf.options import options_from_dict
-from workbench.acf.thin import StretchedDataset, add_thin_models, stretch_image
+from workbench.acf.thin import StretchedDataset, add_thin_models, stretch_image, thin_image_indices
 from workbench.acf.toy import toy_dataset
 from workbench.acf.train import calibrate_cascade
 from workbench.annotation import Annotation, Box, LayoutAnnotation
@@ -65,11 +65,14 @@ def test_training_with_thin_stretch_adds_models_trained_on_the_stretched_thin_bo
     thin = [m for m in det.models if m.spec.stretch == 3.0]
     assert thin and det.stretches == [3.0]
     info = det.metadata["thin"]
-    assert info["stretch"] == 3.0 and info["n_models"] == len(thin)
+    assert info["stretch"] == 3.0 and info["n_models"] == len(thin) <= 2  # thin_shapes 2
     n_thin = sum(1 for a in ds.annotations() for b in a.boxes if b.w / b.h < 0.2)
     assert info["boxes"]["door"] == n_thin > 8
     # the windows are in stretched pixels: three times the aspect of the thin boxes
     assert all(0.15 < m.spec.aspect < 0.75 for m in thin)
+    # by default only the images holding a thin box are stretched and mined
+    holding = [i for i, a in enumerate(ds.annotations()) if any(b.w / b.h < 0.2 for b in a.boxes)]
+    assert info["n_images"] == len(holding) < len(ds)
     # the image's own pyramid is that of the other models
     plain = replace(det, models=[m for m in det.models if m.spec.stretch == 1.0])
     assert det.min_ds == plain.min_ds and det.pad == plain.pad
@@ -134,6 +137,37 @@ def test_no_thin_boxes_leave_the_detector_as_it_is_and_bad_values_are_refused(to
     for k in ("thin_stretch", "thin_aspect"):
         data.pop(k)
     assert options_from_dict(data).thin_stretch is None
+
+
+def test_thin_images_picks_the_images_with_a_thin_box_of_the_classes():
+    boxes = [[Box(0, 0, 5, 50, label="door")], [Box(0, 0, 30, 50, label="door")],
+             [Box(0, 0, 5, 50, label="sign")], [Box(0, 0, 5, 50, label="door", ignore=True),
+                                               Box(9, 0, 40, 50, label="door")], []]
+    anns = [Annotation(f"{i}.png", 60, 60, b, labelled=["door", "sign"])
+            for i, b in enumerate(boxes)]
+    ds = ListDataset(anns, [np.zeros((60, 60, 3), np.uint8)] * len(anns), name="five")
+    assert thin_image_indices(ds, ["door"], 0.2) == [0, 3]
+    assert thin_image_indices(ds, ["door", "sign"], 0.2) == [0, 2, 3]
+    assert thin_image_indices(ds, ["door"], 0.05) == []
+
+
+def test_thin_images_all_trains_on_every_image_and_bad_choices_are_refused(thin_toy):
+    ds, det = thin_toy
+    main = replace(det, models=[m for m in det.models if m.spec.stretch == 1.0])
+    every = add_thin_models(main, ds, stretch=3.0, images="all", rng=0, n_jobs=1)
+    assert every.metadata["thin"]["n_images"] == len(ds) and every.stretches == [3.0]
+    with pytest.raises(WorkbenchError, match="images must be 'thin' or 'all'"):
+        add_thin_models(main, ds, images="some")
+    with pytest.raises(WorkbenchError, match="thin_images must be 'thin' or 'all'"):
+        AcfOptions(thin_images="some")
+    with pytest.raises(WorkbenchError, match="thin_shapes must be None or an integer"):
+        AcfOptions(thin_shapes=0)
+    # model files from before the options: thin models on every image, n_shapes's rule
+    data = AcfOptions(thin_stretch=3.0).to_dict()
+    data.pop("thin_images")
+    data.pop("thin_shapes")
+    back = options_from_dict(data)
+    assert (back.thin_images, back.thin_shapes) == ("all", None)
 
 
 def test_calibrate_cascade_refuses_a_detector_with_thin_models(thin_toy):

@@ -28,3 +28,16 @@ def test_reproduce_quick_writes_the_report_and_a_second_run_reuses_the_cache(tmp
     assert second["cache_misses"] == 0
     assert second["cache_hits"] == first["cache_misses"] + first["cache_hits"]
     assert second["experiments"] == first["experiments"]
+
+
+def test_the_scene_table_says_which_rows_have_thin_object_models():
+    from workbench.experiments.reproduce import _thin_note
+
+    thin = {"stretch": 3.0, "n_models": 2}
+    rows = {"doors-full/raw": {"thin": thin}, "doors-full/prior": {"thin": thin},
+            "doors-partial/raw": {"thin": {"stretch": 3.0, "skipped": "no class has 8 boxes"}},
+            "text-sign/raw": {}}
+    note = _thin_note(rows)
+    assert "doors-full/raw, doors-full/prior also have thin-object models" in note
+    assert "stretched 3x" in note and "partial" not in note
+    assert _thin_note({"text-sign/raw": {}, "x": "an error"}) == ""

@@ -4,6 +4,7 @@ import pytest
 
 from workbench.experiments import ReproduceOptions
 from workbench.experiments.chapter6 import (
+    DOOR_ACF,
     build_tasks,
     estimated_cost,
     share_training,
@@ -71,3 +72,18 @@ def test_estimated_cost_orders_long_trainings_first():
     full = "synth:doors?n=900&seed=0&width=640&height=480&visibility=full"
     small = "synth:doors?n=130&seed=0&width=640&height=480&visibility=full"
     assert costs[(full, "prior")] > costs[(full, "raw")] > costs[(small, "raw")] > 0
+
+
+def test_rendered_door_rows_train_thin_object_models_unless_the_run_says_otherwise():
+    rows = {f"{e}/{n}": t.config["acf"]
+            for e, r in build_tasks(ReproduceOptions()).items() for n, t in r}
+    assert rows["training_size/900"] == rows["scene_analysis/doors-full/prior"] == DOOR_ACF
+    assert rows["scene_analysis/doors-partial/raw"]["thin_stretch"] == 3.0
+    assert rows["scene_analysis/text-sign/raw"] == {} == rows["feature_extractors/exact"]
+    # the run's own overrides win: {"thin_stretch": null} turns them off, and the
+    # 900-image rows still share one training
+    off = ReproduceOptions(acf={"thin_stretch": None, "n_jitter": 12})
+    tasks = [t for r in build_tasks(off).values() for _, t in r]
+    assert all(t.config["acf"]["thin_stretch"] is None for t in tasks
+               if "doors" in str(t.config.get("train", "")))
+    assert len(share_training(tasks)[0]) == len(tasks) - 1

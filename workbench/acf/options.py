@@ -278,6 +278,17 @@ class AcfOptions:
         session: thin-object models on the stretched image").
     thin_aspect : float
         The w/h below which a box trains the thin-object models (0.2).
+    thin_images : {"thin", "all"}
+        The training images the thin-object models train and mine negatives on:
+        ``"thin"`` (default), only the images holding a thin box of the class; ``"all"``,
+        every training image. Rendered fully visible doors at the thesis's size hold
+        thin doors in 260 of 900 images: ``"thin"`` trains in 99 s against about 300 s
+        for ``"all"``, at AP 0.964 against 0.969 (docs/acf.md, "Twelfth session").
+    thin_shapes : int or None
+        Aspect models of the thin-object models per class (2). Their boxes span a narrow
+        range of aspects (w/h 0.04-0.2, three times that once stretched): on the
+        rendered doors above 2 models train in 63 s at AP 0.967, the 5 of the detector's
+        own rule (``n_shapes`` None) in 99 s at 0.964. None: ``n_shapes``'s rule.
     filters : (w_filter, n_filter) or None
         Locally decorrelated channel features (LDCF, Nam, Dollár and Han, NIPS 2014;
         ``acfTrain``'s ``filters = [wFilter nFilter]``, e.g. (5, 4)): before stage 0,
@@ -327,6 +338,8 @@ class AcfOptions:
     wall_views: bool = False
     thin_stretch: float | None = None
     thin_aspect: float = 0.2
+    thin_images: str = "thin"
+    thin_shapes: int | None = 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_weak", tuple(int(v) for v in self.n_weak))
@@ -359,6 +372,11 @@ class AcfOptions:
                "thin_stretch must be None or a number in (1, 8]", self.thin_stretch)
         _check(isinstance(self.thin_aspect, (int, float)) and 0 < self.thin_aspect <= 1,
                "thin_aspect must be in (0, 1]", self.thin_aspect)
+        _check(self.thin_images in ("thin", "all"), "thin_images must be 'thin' or 'all'",
+               self.thin_images)
+        _check(self.thin_shapes is None or (isinstance(self.thin_shapes, int)
+                                            and 1 <= self.thin_shapes <= 8),
+               "thin_shapes must be None or an integer in 1..8", self.thin_shapes)
         _check(isinstance(self.n_ensemble, int) and 1 <= self.n_ensemble <= 16,
                "n_ensemble must be an integer in 1..16", self.n_ensemble)
         _check(self.n_ensemble == 1 or self.filters is None,
@@ -432,6 +450,8 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("wall_views", False)  # files from before the option: the image only
     data.setdefault("thin_stretch", None)  # files from before the option: no thin models
     data.setdefault("thin_aspect", 0.2)
+    data.setdefault("thin_images", "all")  # files from before the option trained on all
+    data.setdefault("thin_shapes", None)  # ... with n_shapes's rule
     ch = _build(ChannelOptions, data.pop("channels", {}) or {}, path)
     py = dict(data.pop("pyramid", {}) or {})
     if py.get("lambdas") is not None:

@@ -31,7 +31,8 @@ from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
 
-__all__ = ["StretchedDataset", "stretch_image", "add_thin_models", "thin_box_counts"]
+__all__ = ["StretchedDataset", "stretch_image", "add_thin_models", "thin_box_counts",
+           "thin_image_indices"]
 
 
 def stretch_image(array: np.ndarray, factor: float) -> np.ndarray:
@@ -114,10 +115,23 @@ def thin_box_counts(dataset: Dataset, classes: list[str], max_aspect: float,
     return {c: int(sum(len(g.pos[c]) for g in gts)) for c in classes}
 
 
+def thin_image_indices(dataset: Dataset, classes: list[str], max_aspect: float) -> list[int]:
+    """Indices of the images holding a box of ``classes`` with w/h below ``max_aspect``.
+
+    Ignored boxes count too: the training decides which boxes are positives, this only
+    picks the images worth stretching.
+    """
+    wanted = set(classes)
+    return [i for i in range(len(dataset))
+            if any(b.label in wanted and _is_thin(b, max_aspect)
+                   for b in dataset.annotation(i).boxes)]
+
+
 def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
                     max_aspect: float = 0.2, min_boxes: int = 8, progress: bool = False,
                     rng: Any = 0, n_jobs: int = 2, layouts: str = "recover",
-                    box_regression: bool | Any = True) -> Any:
+                    box_regression: bool | Any = True, images: str = "thin",
+                    n_shapes: int | None = 2) -> Any:
     """The detector with thin-object models for each class that has thin training boxes.
 
     The models are trained on ``StretchedDataset(dataset, stretch, max_aspect)`` with the
@@ -125,7 +139,11 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
     detection is the one they were trained on) and its layout mode, then appended to its
     models with ``spec.stretch = stretch``. Classes with fewer than ``min_boxes`` thin
     boxes get none; when no class has enough the detector is returned unchanged and
-    ``metadata["thin"]`` says why.
+    ``metadata["thin"]`` says why. ``images="thin"`` trains on the images that hold a
+    thin box of those classes only (their backgrounds give the negatives), ``"all"`` on
+    every image (:attr:`AcfOptions.thin_images`). ``n_shapes`` is the number of thin
+    aspect models per class (None: the detector's ``n_shapes`` rule;
+    :attr:`AcfOptions.thin_shapes`).
 
     Returns
     -------
@@ -138,6 +156,8 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
         raise WorkbenchError(f"the thin-object stretch must be a number > 1, got {stretch}")
     if not 0 < max_aspect <= 1:
         raise WorkbenchError(f"max_aspect must be in (0, 1], got {max_aspect}")
+    if images not in ("thin", "all"):
+        raise WorkbenchError(f"images must be 'thin' or 'all', got {images!r}")
     if any(m.spec.stretch != 1 for m in detector.models):
         raise WorkbenchError("the detector already has thin-object models")
     o = detector.options
@@ -148,7 +168,11 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
     if not classes:
         info["skipped"] = f"no class has {min_boxes} boxes with w/h below {max_aspect:g}"
         return replace(detector, metadata={**detector.metadata, "thin": info})
-    opts = replace(o, thin_stretch=None, auto_upsample=False, n_ensemble=1, wall_views=False)
+    if images == "thin":
+        dataset = dataset.subset(thin_image_indices(dataset, classes, max_aspect))
+    info["n_images"] = len(dataset)
+    opts = replace(o, thin_stretch=None, auto_upsample=False, n_ensemble=1, wall_views=False,
+                   n_shapes=o.n_shapes if n_shapes is None else n_shapes)
     with _layouts_on_disk(detector.prior):  # one layout per image for all stages
         thin = _train(StretchedDataset(dataset, stretch, max_aspect), classes=classes,
                       options=opts, prior=detector.prior, progress=progress, rng=rng,

@@ -507,7 +507,8 @@ def train_detector(
                                        max_aspect=opts.thin_aspect,
                                        min_boxes=opts.min_shape_boxes, progress=progress,
                                        rng=member_seeds(rng, 1)[0], n_jobs=n_jobs,
-                                       layouts=layouts, box_regression=box_regression)
+                                       layouts=layouts, box_regression=box_regression,
+                                       images=opts.thin_images, n_shapes=opts.thin_shapes)
     return detector
 
 

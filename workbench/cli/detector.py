@@ -61,6 +61,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also train thin-object models (boxes with w/h below 0.2, e.g. doors "
                         "seen edge-on) on the images stretched S times horizontally, e.g. 3 "
                         "(default: none; docs/acf.md, 'Eleventh session')")
+    t.add_argument("--thin-images", choices=("thin", "all"), default=None,
+                   help="with --thin-stretch: train the thin-object models on the images "
+                        "holding a thin box only (thin, the default: about 3x faster on "
+                        "rendered doors) or on every training image (all)")
     t.add_argument("--tree-depth", type=int, default=None, metavar="D",
                    help="depth of the boosted trees, 1..6 (default 2, the toolbox's INRIA "
                         "setting; its Caltech detectors use 4-5)")
@@ -169,7 +173,9 @@ def run_train(args: argparse.Namespace) -> int:
                       casc_recall=casc_recall, filters=filters,
                       tree_depth=base.tree_depth if args.tree_depth is None else args.tree_depth,
                       vp_lines=base.vp_lines if args.vp_lines is None else args.vp_lines,
-                      thin_stretch=args.thin_stretch)
+                      thin_stretch=args.thin_stretch,
+                      thin_images=base.thin_images if args.thin_images is None
+                      else args.thin_images)
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
@@ -196,6 +202,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += " --vp-lines" if args.vp_lines else " --no-vp-lines"
     if args.thin_stretch is not None:
         extra += f" --thin-stretch {args.thin_stretch:g}"
+    if args.thin_images is not None:
+        extra += f" --thin-images {args.thin_images}"
     if args.no_box_regression:
         extra += " --no-box-regression"
     det.metadata["command"] = "workbench train-detector " + " ".join(

@@ -35,6 +35,13 @@ __all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_in
 EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
 PRIORS = ("raw", "overlay", "prior")
 THESIS_TRAIN_SIZES = (130, 170, 300, 900)
+#: AcfOptions of the rendered-door experiments (training size, doors fully and partially
+#: visible) under the run's ``acf`` overrides: thin-object models for the doors seen
+#: nearly edge-on (:mod:`workbench.acf.thin`; 900 / 300 fully visible doors, ``raw``:
+#: AP 0.925 -> 0.964 for 99 s more training). ``--acf '{"thin_stretch": null}'``
+#: turns them off. Not for text + sign (plates and signs are not thin) nor real data
+#: (no gain on the real doors, docs/acf.md "Eleventh session").
+DOOR_ACF: dict[str, Any] = {"thin_stretch": 3.0}
 
 
 @dataclass(frozen=True)
@@ -118,6 +125,7 @@ def kfold_indices(n: int, folds: int, seed: int) -> list[tuple[list[int], list[i
 def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
     """Task lists per experiment: ``{experiment: [(row name, Task), ...]}``."""
     s, acf, seed, test_seed = o.sizes, dict(o.acf), o.seed, o.seed + 1000
+    door_acf = {**DOOR_ACF, **acf}
     out: dict[str, list[tuple[str, Task]]] = {}
     if "feature_extractors" in o.experiments:
         n = s["fe_sequences"] * s["fe_frames"]
@@ -134,23 +142,24 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
         out["training_size"] = [
             (str(thesis_n), Task("detect", train_and_evaluate,
                                  dict(train=_synth("doors", n, seed, o, visibility="full"),
-                                      test=test, classes=["door"], prior="raw", acf=acf,
-                                      seed=seed)))
+                                      test=test, classes=["door"], prior="raw",
+                                      acf=door_acf, seed=seed)))
             for thesis_n, n in zip(THESIS_TRAIN_SIZES, s["train_sizes"])]
     if "scene_analysis" in o.experiments:
         rows = []
         cases = {
-            "doors-full": ("doors", s["doors"], ["door"], {"visibility": "full"}),
-            "doors-partial": ("doors", s["doors"], ["door"], {"visibility": "partial"}),
-            "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {}),
+            "doors-full": ("doors", s["doors"], ["door"], {"visibility": "full"}, door_acf),
+            "doors-partial": ("doors", s["doors"], ["door"], {"visibility": "partial"},
+                              door_acf),
+            "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {}, acf),
         }
-        for case, (preset, (ntr, nte), classes, extra) in cases.items():
+        for case, (preset, (ntr, nte), classes, extra, case_acf) in cases.items():
             train = _synth(preset, ntr, seed, o, **extra)
             test = _synth(preset, nte, test_seed, o, **extra)
             for prior in PRIORS:
                 rows.append((f"{case}/{prior}", Task(
                     "detect", train_and_evaluate,
-                    dict(train=train, test=test, classes=classes, prior=prior, acf=acf,
+                    dict(train=train, test=test, classes=classes, prior=prior, acf=case_acf,
                          seed=seed))))
         out["scene_analysis"] = rows
     if "real_data" in o.experiments and o.real:
@@ -292,9 +301,10 @@ def shared_result(result: Any, test: str | None) -> Any:
 
 #: Rough seconds per image of each kind of task, from the fourth session's full-size
 #: run (training 900 doors ~0.6 s per image in ``raw`` mode, ~1.2x that in the layout
-#: modes; detection ~0.2 s; one layout recovery ~0.25 s; propagation + training ~0.65 s).
+#: modes; detection ~0.2 s; one layout recovery ~0.25 s; propagation + training ~0.65 s;
+#: thin-object models ~0.11 s per training image, twelfth session).
 _SECONDS_PER_IMAGE = {"train": 0.6, "layout_train": 0.75, "test": 0.2, "layouts": 0.25,
-                      "propagate": 0.65}
+                      "propagate": 0.65, "thin": 0.11}
 
 
 def _spec_size(spec: str, indices: list[int] | None) -> int:
@@ -337,6 +347,8 @@ def estimated_cost(task: Task) -> float:
         return w["propagate"] * (_spec_size(c["sequences"], None) + _spec_size(c["test"], None))
     if task.function is train_and_evaluate:
         per = w["layout_train"] if c.get("prior") in LAYOUT_PRIORS else w["train"]
+        if (c.get("acf") or {}).get("thin_stretch") is not None:
+            per += w["thin"]
         tests = _spec_size(c["test"], c.get("test_indices")) + sum(
             _spec_size(t, None) for t in c.get("also_test") or [])
         return per * _spec_size(c["train"], c.get("train_indices")) + w["test"] * tests

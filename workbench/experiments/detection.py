@@ -157,6 +157,8 @@ def train_and_evaluate(
         n_test_images=len(test_ds),
         train_seconds=train_seconds,
     )
+    if "thin" in detector.metadata:  # thin-object models (AcfOptions.thin_stretch)
+        result["thin"] = detector.metadata["thin"]
     return result
 
 

@@ -107,6 +107,8 @@ def _training_size_section(rows: dict[str, Any]) -> list[Any]:
            title="AP and LAMR against training size")
     ax.grid(alpha=0.3)
     ax.legend()
+    if _thin_note(rows):
+        table.note = _thin_note(rows).strip()
     return [table, Figure("AP and LAMR against training size", png_of(fig), "training_size")]
 
 
@@ -129,8 +131,22 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
                            f"scene_{case}"))
     table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
                   "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
-                  "confidences as channels and windows gated to walls.")
+                  "confidences as channels and windows gated to walls."
+                  + _thin_note(rows))
     return [table, scene_findings(rows), *figs]
+
+
+def _thin_note(rows: dict[str, Any]) -> str:
+    """Which rows' detectors have thin-object models, for a table's note."""
+    with_thin = [n for n, r in rows.items()
+                 if isinstance(r, dict) and (r.get("thin") or {}).get("n_models")]
+    if not with_thin:
+        return ""
+    stretch = rows[with_thin[0]]["thin"]["stretch"]
+    return (f" Rows {', '.join(with_thin)} also have thin-object models: windows for the "
+            f"doors seen nearly edge-on, trained and scanned on the image stretched "
+            f"{stretch:g}x horizontally (AcfOptions.thin_stretch); their training is part "
+            "of 'train s'.")
 
 
 #: The issue's targets for the scene-analysis rows: (minimum AP, maximum LAMR).
