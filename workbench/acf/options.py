@@ -271,19 +271,21 @@ class AcfOptions:
         ``thin_aspect`` (doors seen nearly edge-on), trained and scanned on the
         image stretched horizontally by this factor, so that such a door is this
         many times more cells across (:mod:`workbench.acf.thin`; e.g. 3). None
-        (default): none. Costs about a second training on images ``thin_stretch``
-        times wider, and at detection a pyramid of the stretched image. Rendered
+        (default): none. Costs a training on the images of ``thin_images`` stretched
+        ``thin_stretch`` times, and at detection a pyramid of the stretched image. Rendered
         fully visible doors at the thesis's size (900 / 300 scenes, ``raw``): AP 0.925
-        -> 0.969, LAMR 0.126 -> 0.066; real doors: no gain (docs/acf.md, "Eleventh
-        session: thin-object models on the stretched image").
+        -> 0.969, LAMR 0.126 -> 0.066 (with ``thin_images`` "all" and five aspect models;
+        0.967 and 63 s of training with the defaults below); real doors: no gain
+        (docs/acf.md, "Eleventh session: thin-object models on the stretched image").
     thin_aspect : float
         The w/h below which a box trains the thin-object models (0.2).
     thin_images : {"thin", "all"}
         The training images the thin-object models train and mine negatives on:
         ``"thin"`` (default), only the images holding a thin box of the class; ``"all"``,
         every training image. Rendered fully visible doors at the thesis's size hold
-        thin doors in 260 of 900 images: ``"thin"`` trains in 99 s against about 300 s
-        for ``"all"``, at AP 0.964 against 0.969 (docs/acf.md, "Twelfth session").
+        thin doors in 260 of 900 images: ``"thin"`` trained in 99 s at AP 0.964,
+        ``"all"`` in 343 s (eleventh session, on a loaded machine) at 0.969
+        (docs/acf.md, "Twelfth session").
     thin_shapes : int or None
         Aspect models of the thin-object models per class (2). Their boxes span a narrow
         range of aspects (w/h 0.04-0.2, three times that once stretched): on the
