@@ -38,7 +38,7 @@ THESIS_TRAIN_SIZES = (130, 170, 300, 900)
 #: AcfOptions of the rendered-door experiments (training size, doors fully and partially
 #: visible) under the run's ``acf`` overrides: thin-object models for the doors seen
 #: nearly edge-on (:mod:`workbench.acf.thin`; 900 / 300 fully visible doors, ``raw``:
-#: AP 0.925 -> 0.964 for 99 s more training). ``--acf '{"thin_stretch": null}'``
+#: AP 0.925 -> 0.967 for 63 s more training). ``--acf '{"thin_stretch": null}'``
 #: turns them off. Not for text + sign (plates and signs are not thin) nor real data
 #: (no gain on the real doors, docs/acf.md "Eleventh session").
 DOOR_ACF: dict[str, Any] = {"thin_stretch": 3.0}
