@@ -32,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="run the tasks on an existing Dask scheduler instead")
     p.add_argument("--acf", default=None, metavar="JSON",
                    help='AcfOptions overrides for every detector, e.g. \'{"n_jitter": 12}\' '
-                        "(default: the toolbox's options)")
+                        "(default: the toolbox's options; the rendered-door rows add "
+                        'thin-object models, \'{"thin_stretch": null}\' turns them off)')
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)

@@ -63,7 +63,8 @@ class ReproduceOptions:
     width, height : int
         Size of the synthetic images (the thesis's 640 x 480; quick runs use half).
     acf : dict
-        :class:`workbench.acf.AcfOptions` overrides for every detector.
+        :class:`workbench.acf.AcfOptions` overrides for every detector; the rendered-door
+        experiments apply them over :data:`DOOR_ACF` (thin-object models).
     """
 
     quick: bool = False
