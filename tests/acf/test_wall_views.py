@@ -202,3 +202,43 @@ def test_a_raw_model_ignores_wall_views_and_old_files_load_without_them(corridor
     assert options_from_dict(data).wall_views is False
     with pytest.raises(WorkbenchError, match="wall_views must be true or false"):
         AcfOptions(wall_views=1)
+
+
+def test_wall_view_classes_detect_only_those_classes_in_the_views(corridor, monkeypatch):
+    img, det, conf = corridor
+    seen = []
+
+    def classes_scanned(self, pyr, *, conf=None, min_score=None, stretched=None):
+        seen.append(tuple(self.classes))
+        return [Box(5, 5, 20, 20, label=c, score=0.5) for c in self.classes]
+
+    monkeypatch.setattr(Detector, "detect_pyramid", classes_scanned)
+    texts = det.with_options(wall_views=True, wall_view_classes=["text"])
+    assert texts.options.wall_view_classes == ("text",)
+    got = texts.detect_wall_views(img, conf)
+    assert got and {b.label for b in got} == {"text"} and set(seen) == {("text",)}
+    seen.clear()
+    every = det.with_options(wall_views=True).detect_wall_views(img, conf)
+    assert set(seen) == {tuple(det.classes)} and {b.label for b in every} == set(det.classes)
+    with pytest.raises(WorkbenchError, match="wall_view_classes names chair"):
+        det.with_options(wall_views=True, wall_view_classes=("chair",)).detect_wall_views(img,
+                                                                                        conf)
+    with pytest.raises(WorkbenchError, match="non-empty list of class names"):
+        AcfOptions(wall_view_classes=())
+    data = AcfOptions(wall_views=True, wall_view_classes=("text", "sign")).to_dict()
+    assert options_from_dict(data).wall_view_classes == ("text", "sign")
+    data.pop("wall_view_classes")  # files from before the option: every class
+    assert options_from_dict(data).wall_view_classes is None
+
+
+def test_wall_views_of_some_classes_from_the_command_line(corridor, tmp_path, capsys):
+    img, det, _ = corridor
+    write_image(tmp_path / "a.png", img)
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"),
+                 "--min-confidence", "0", "--wall-views", "text,sign"]) == 0
+    got = json.loads((tmp_path / "o" / "a.json").read_text())["detections"]
+    want = det.with_options(wall_views=True, wall_view_classes=("text", "sign")).detect(img)
+    assert [d["bbox"] for d in got] == [[round(v, 2) for v in b.xywh] for b in want]
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
+                 "--wall-views", "chair"]) == 2
+    assert "--wall-views names chair" in capsys.readouterr().err

@@ -423,11 +423,13 @@ class Detector:
         confidences ``conf`` and the image's vanishing points) gets the image, the
         face confidences and the line segments re-projected into it, and is detected
         like an image; its boxes are mapped back (``extra["acf_view"]`` names the
-        wall). No vanishing points: no views.
+        wall). Only the classes of ``options.wall_view_classes`` (None: all) are
+        detected there. No vanishing points: no views.
         """
         from workbench.acf.prior import image_lines, line_channels, prior_channels
         from workbench.acf.wall_views import boxes_to_image, map_segments, wall_views, warp_view
 
+        viewer = self._view_detector()
         lines = image_lines(image)
         if lines.directions is None:
             return []
@@ -443,7 +445,7 @@ class Detector:
                 v_extra = np.concatenate(
                     [v_extra, line_channels(segs, member, v_img.shape[:2],
                                             width=max(1, round(2 / lines.scale)))], axis=2)
-            found = self.detect_pyramid(self.pyramid(v_img, v_extra), conf=v_conf)
+            found = viewer.detect_pyramid(viewer.pyramid(v_img, v_extra), conf=v_conf)
             if not found:
                 continue
             xywh, ok = boxes_to_image(np.array([[b.x, b.y, b.w, b.h] for b in found]), view,
@@ -452,6 +454,22 @@ class Detector:
                         extra={**b.extra, "acf_view": view.face})
                     for xy, good, b in zip(xywh, ok, found, strict=True) if good]
         return out
+
+    def _view_detector(self) -> Detector:
+        """This detector with only the classes of ``wall_view_classes`` (None: all of them)."""
+        wanted = self.options.wall_view_classes
+        if wanted is None:
+            return self
+        unknown = sorted(set(wanted) - set(self.classes))
+        if unknown:
+            raise WorkbenchError(f"wall_view_classes names {', '.join(unknown)}, which this "
+                                 f"detector does not detect (its classes: "
+                                 f"{', '.join(self.classes)})")
+        key = ("view_detector", wanted)
+        if key not in self._cache:  # one per detector: its scan tables are built once
+            self._cache[key] = replace(self, classes=[c for c in self.classes if c in wanted],
+                                       models=[m for m in self.models if m.spec.label in wanted])
+        return self._cache[key]
 
     def _pooled(self, boxes: list[Box], min_score: float | None) -> list[Box]:
         """Boxes of several detections of one image, NMS per class as in :meth:`detect_pyramid`."""

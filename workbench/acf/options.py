@@ -266,6 +266,13 @@ class AcfOptions:
         recall up in every fold; on rendered doors -0.009 (docs/acf.md, "Eleventh
         session"). Costs a detection per oblique wall (0.01-0.17 s more per photo
         there). Model files from before the option load with False.
+    wall_view_classes : tuple of str or None
+        With ``wall_views``: the classes detected in the views (None, the default: every
+        class). On rendered scenes the views raise text plates and signs (the
+        reproduction's text + sign ``prior`` detector 0.822 -> 0.861) and lower doors
+        (0.942 -> 0.934 fully, 0.822 -> 0.795 partially visible), so a door / text /
+        sign detector for rendered scenes would take ``("text", "sign")``
+        (docs/acf.md, "Twelfth session: wall views and the cascade margin").
     thin_stretch : float or None
         Train thin-object models too: aspect models for the boxes with w/h below
         ``thin_aspect`` (doors seen nearly edge-on), trained and scanned on the
@@ -338,6 +345,7 @@ class AcfOptions:
     vp_lines: bool = True
     n_ensemble: int = 1
     wall_views: bool = False
+    wall_view_classes: tuple[str, ...] | None = None
     thin_stretch: float | None = None
     thin_aspect: float = 0.2
     thin_images: str = "thin"
@@ -369,6 +377,12 @@ class AcfOptions:
                self.vp_lines)
         _check(isinstance(self.wall_views, bool), "wall_views must be true or false",
                self.wall_views)
+        if self.wall_view_classes is not None:
+            object.__setattr__(self, "wall_view_classes",
+                               tuple(str(c) for c in self.wall_view_classes))
+            _check(len(self.wall_view_classes) > 0,
+                   "wall_view_classes must be None or a non-empty list of class names",
+                   self.wall_view_classes)
         _check(self.thin_stretch is None or (isinstance(self.thin_stretch, (int, float))
                                              and 1 < self.thin_stretch <= 8),
                "thin_stretch must be None or a number in (1, 8]", self.thin_stretch)
@@ -450,6 +464,7 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("window_cover", None)  # files from before the option: 10th percentile
     data.setdefault("vp_lines", False)  # files from before the option: no line channels
     data.setdefault("wall_views", False)  # files from before the option: the image only
+    data.setdefault("wall_view_classes", None)  # ... and then every class in the views
     data.setdefault("thin_stretch", None)  # files from before the option: no thin models
     data.setdefault("thin_aspect", 0.2)
     data.setdefault("thin_images", "all")  # files from before the option trained on all

@@ -103,10 +103,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
-    d.add_argument("--wall-views", action="store_true",
+    d.add_argument("--wall-views", nargs="?", const="", default=None, metavar="CLASSES",
                    help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
-                        "session')")
+                        "obliquely (slower; docs/acf.md, 'Eleventh session'); with CLASSES, "
+                        "e.g. text,sign, only those classes there")
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -122,10 +122,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
-    e.add_argument("--wall-views", action="store_true",
+    e.add_argument("--wall-views", nargs="?", const="", default=None, metavar="CLASSES",
                    help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
-                        "session')")
+                        "obliquely (slower; docs/acf.md, 'Eleventh session'); with CLASSES, "
+                        "e.g. text,sign, only those classes there")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--json", action="store_true", help="print JSON")
@@ -248,14 +248,24 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 
 def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None,
-                  wall_views: bool = False):
-    """The detector at another soft-cascade operating point (``None``: as trained)."""
-    change = {}
-    if wall_views:
+                  wall_views: str | None = None):
+    """The detector at another soft-cascade operating point (``None``: as trained).
+
+    ``wall_views``: None leaves the model's setting, "" turns the views on for every
+    class, "text,sign" for those classes only.
+    """
+    change: dict = {}
+    if wall_views is not None:
         if detector.prior != "prior":
             raise WorkbenchError(f"--wall-views needs a model of the prior mode; this one is "
                                  f"{detector.prior!r}")
         change["wall_views"] = True
+        names = tuple(c.strip() for c in wall_views.split(",") if c.strip())
+        unknown = sorted(set(names) - set(detector.classes))
+        if unknown:
+            raise WorkbenchError(f"--wall-views names {', '.join(unknown)}, which the model "
+                                 f"does not detect (its classes: {', '.join(detector.classes)})")
+        change["wall_view_classes"] = names or None
     if casc_thr is not None:
         if not np.isfinite(casc_thr):
             raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
