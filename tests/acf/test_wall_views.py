@@ -235,10 +235,14 @@ def test_wall_views_of_some_classes_from_the_command_line(corridor, tmp_path, ca
     img, det, _ = corridor
     write_image(tmp_path / "a.png", img)
     assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"),
-                 "--min-confidence", "0", "--wall-views", "text,sign"]) == 0
+                 "--min-confidence", "0", "--wall-views", "--wall-view-classes",
+                 "text,sign"]) == 0
     got = json.loads((tmp_path / "o" / "a.json").read_text())["detections"]
     want = det.with_options(wall_views=True, wall_view_classes=("text", "sign")).detect(img)
     assert [d["bbox"] for d in got] == [[round(v, 2) for v in b.xywh] for b in want]
     assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
-                 "--wall-views", "chair"]) == 2
-    assert "--wall-views names chair" in capsys.readouterr().err
+                 "--wall-views", "--wall-view-classes", "chair"]) == 2
+    assert "--wall-view-classes must name classes of the model" in capsys.readouterr().err
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
+                 "--wall-view-classes", "text"]) == 2
+    assert "--wall-view-classes needs --wall-views" in capsys.readouterr().err

@@ -103,10 +103,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
-    d.add_argument("--wall-views", nargs="?", const="", default=None, metavar="CLASSES",
+    d.add_argument("--wall-views", action="store_true",
                    help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (slower; docs/acf.md, 'Eleventh session'); with CLASSES, "
-                        "e.g. text,sign, only those classes there")
+                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
+                        "session')")
+    d.add_argument("--wall-view-classes", default=None, metavar="CLASSES",
+                   help="with --wall-views: only these classes in the views, e.g. text,sign "
+                        "(default: every class; docs/acf.md, 'Twelfth session')")
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -122,10 +125,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lower the model's fitted rejection trace by M at detection (default: "
                         "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
                         "(docs/acf.md, 'Recall of signs and text plates')")
-    e.add_argument("--wall-views", nargs="?", const="", default=None, metavar="CLASSES",
+    e.add_argument("--wall-views", action="store_true",
                    help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (slower; docs/acf.md, 'Eleventh session'); with CLASSES, "
-                        "e.g. text,sign, only those classes there")
+                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
+                        "session')")
+    e.add_argument("--wall-view-classes", default=None, metavar="CLASSES",
+                   help="with --wall-views: only these classes in the views, e.g. text,sign "
+                        "(default: every class; docs/acf.md, 'Twelfth session')")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--json", action="store_true", help="print JSON")
@@ -248,24 +254,27 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 
 def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None,
-                  wall_views: str | None = None):
+                  wall_views: bool = False, wall_view_classes: str | None = None):
     """The detector at another soft-cascade operating point (``None``: as trained).
 
-    ``wall_views``: None leaves the model's setting, "" turns the views on for every
-    class, "text,sign" for those classes only.
+    ``wall_views`` turns the views on; ``wall_view_classes`` ("text,sign") limits them
+    to those classes.
     """
     change: dict = {}
-    if wall_views is not None:
+    if wall_view_classes is not None and not wall_views:
+        raise WorkbenchError("--wall-view-classes needs --wall-views")
+    if wall_views:
         if detector.prior != "prior":
             raise WorkbenchError(f"--wall-views needs a model of the prior mode; this one is "
                                  f"{detector.prior!r}")
         change["wall_views"] = True
-        names = tuple(c.strip() for c in wall_views.split(",") if c.strip())
+    if wall_view_classes is not None:
+        names = tuple(c.strip() for c in wall_view_classes.split(",") if c.strip())
         unknown = sorted(set(names) - set(detector.classes))
-        if unknown:
-            raise WorkbenchError(f"--wall-views names {', '.join(unknown)}, which the model "
-                                 f"does not detect (its classes: {', '.join(detector.classes)})")
-        change["wall_view_classes"] = names or None
+        if unknown or not names:
+            raise WorkbenchError(f"--wall-view-classes must name classes of the model "
+                                 f"({', '.join(detector.classes)}), got {wall_view_classes!r}")
+        change["wall_view_classes"] = names
     if casc_thr is not None:
         if not np.isfinite(casc_thr):
             raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
@@ -284,7 +293,7 @@ def run_detect(args: argparse.Namespace) -> int:
     from workbench.imageio import read_image, write_image
 
     det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
-                        args.wall_views)
+                        args.wall_views, args.wall_view_classes)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.images:
@@ -305,7 +314,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf.evaluate import evaluate_detector
 
     det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
-                        args.wall_views)
+                        args.wall_views, args.wall_view_classes)
     data = _load_data(args.data)
     res = evaluate_detector(det, data, iou=args.iou)
     n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
