@@ -107,8 +107,7 @@ def _training_size_section(rows: dict[str, Any]) -> list[Any]:
            title="AP and LAMR against training size")
     ax.grid(alpha=0.3)
     ax.legend()
-    if _thin_note(rows):
-        table.note = _thin_note(rows).strip()
+    table.note = _thin_note(rows)
     return [table, Figure("AP and LAMR against training size", png_of(fig), "training_size")]
 
 
@@ -131,8 +130,8 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
                            f"scene_{case}"))
     table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
                   "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
-                  "confidences as channels and windows gated to walls."
-                  + _thin_note(rows))
+                  "confidences as channels and windows gated to walls. " + _thin_note(rows)
+                  ).strip()
     return [table, scene_findings(rows), *figs]
 
 
@@ -143,7 +142,7 @@ def _thin_note(rows: dict[str, Any]) -> str:
     if not with_thin:
         return ""
     stretch = rows[with_thin[0]]["thin"]["stretch"]
-    return (f" Rows {', '.join(with_thin)} also have thin-object models: windows for the "
+    return (f"Rows {', '.join(with_thin)} also have thin-object models: windows for the "
             f"doors seen nearly edge-on, trained and scanned on the image stretched "
             f"{stretch:g}x horizontally (AcfOptions.thin_stretch); their training is part "
             "of 'train s'.")
