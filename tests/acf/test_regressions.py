@@ -142,6 +142,45 @@ def test_training_layouts_come_from_recover_like_detect(monkeypatch):
     np.testing.assert_allclose(ex[..., 1], 1.0)  # wall channel from the recovered layout
 
 
+@pytest.mark.parametrize("prior", ["overlay", "prior"])
+def test_prepared_images_are_kept_and_equal_the_ones_made_again(monkeypatch, prior):
+    """A stage's pass over the training images finds their mode applied in memory: the
+    layout channels of a 900-image prior training (1.7 GB in float16) used to be made
+    again on every pass, since the decoded image was counted twice against one budget."""
+    calls = []
+
+    def fake_recover(image, **kw):
+        calls.append(1)
+        conf = np.zeros(image.shape[:2] + (6,), np.float32)
+        conf[..., 1] = np.linspace(0, 1, image.shape[1])[None, :]
+        return conf
+
+    monkeypatch.setattr(train_mod, "recover_confidences", fake_recover)
+    ds = _fake_layout_dataset()
+    kept = _Images(ds, prior, 1)
+    first = [kept.prepare(i) for i in range(len(ds))]
+    again = [kept.prepare(i) for i in range(len(ds))]
+    assert len(calls) == len(ds)  # once per image, not per pass
+    start = int(train_mod.prepared_budget_mb() * 2**20)
+    if prior == "prior":  # the image itself is in the image cache, counted once
+        assert kept.prepared_budget == start - sum(e.nbytes // 2 for _, e in first)
+        assert all(p[0] is kept.image(i) for i, p in enumerate(first))
+    else:  # the blend replaces the decoded image, which leaves the image cache
+        assert kept.prepared_budget == start - sum(im.nbytes for im, _ in first)
+        assert not kept.cache
+    assert 0 < train_mod.prepared_budget_mb() <= 2048
+    made = _Images(ds, prior, 1, prepared_mb=0)
+    fresh = [made.prepare(i) for i in range(len(ds))] + [made.prepare(i) for i in range(len(ds))]
+    assert len(calls) == 3 * len(ds) and not made.prepared
+    for a, b in zip(first + again, fresh, strict=True):
+        np.testing.assert_array_equal(a[0], b[0])
+        if prior == "prior":
+            assert a[1].dtype == b[1].dtype == np.float32
+            np.testing.assert_array_equal(a[1], b[1])
+        else:
+            assert a[1] is None and b[1] is None
+
+
 def test_unknown_layout_source_is_an_error(toy_train):
     with pytest.raises(WorkbenchError, match="layouts must be 'recover' or 'annotation'"):
         train_detector(toy_train, classes=["door"], prior="overlay", layouts="gt",

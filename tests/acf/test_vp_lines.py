@@ -129,7 +129,8 @@ def test_a_prior_training_recovers_each_layout_once_without_a_cache_folder(monke
     # memory budgets too small for any image, as for 900 images of 640 x 480: every
     # stage prepares every image again and finds no layout in memory
     monkeypatch.setattr(train._Images, "__init__",
-                        lambda self, *a, **k: small(self, *a, **{**k, "cache_mb": 0.01}))
+                        lambda self, *a, **k: small(self, *a, **{**k, "cache_mb": 0.01,
+                                                                 "prepared_mb": 0.01}))
     conf = train.recover_confidences
     monkeypatch.setattr(train, "recover_confidences", lambda img: conf(img, cache_size=0))
     ds = toy_dataset(8, classes=("door",), size=(120, 160), rng=2)

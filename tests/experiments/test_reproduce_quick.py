@@ -21,6 +21,8 @@ def test_reproduce_quick_writes_the_report_and_a_second_run_reuses_the_cache(tmp
     assert set(rows) == {f"{c}/{p}" for c in ("doors-full", "doors-partial", "text-sign")
                          for p in ("raw", "overlay", "prior")}
     assert first["cache_misses"] > 0
+    # text + sign in prior mode also scans the wall views (TEXT_SIGN_ACF); the others not
+    assert "Rows text-sign/prior (text, sign) also scan the wall views" in md
 
     assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "1", "--no-progress",
                  "--json"]) == 0
@@ -41,3 +43,14 @@ def test_the_scene_table_says_which_rows_have_thin_object_models():
     assert "doors-full/raw, doors-full/prior also have thin-object models" in note
     assert "stretched 3x" in note and "partial" not in note
     assert _thin_note({"text-sign/raw": {}, "x": "an error"}) == ""
+
+
+def test_the_scene_table_says_which_rows_scan_the_wall_views():
+    from workbench.experiments.reproduce import _views_note
+
+    rows = {"text-sign/raw": {}, "text-sign/prior": {"wall_views": ["text", "sign"]},
+            "doors-full/prior": {"wall_views": []}, "x": "an error"}
+    note = _views_note(rows)
+    assert note.startswith("Rows text-sign/prior (text, sign) also scan the wall views")
+    assert "doors" not in note and "AcfOptions.wall_views" in note
+    assert _views_note({"text-sign/raw": {}}) == ""

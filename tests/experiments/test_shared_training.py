@@ -5,6 +5,7 @@ import pytest
 from workbench.experiments import ReproduceOptions
 from workbench.experiments.chapter6 import (
     DOOR_ACF,
+    TEXT_SIGN_ACF,
     build_tasks,
     estimated_cost,
     share_training,
@@ -79,11 +80,16 @@ def test_rendered_door_rows_train_thin_object_models_unless_the_run_says_otherwi
             for e, r in build_tasks(ReproduceOptions()).items() for n, t in r}
     assert rows["training_size/900"] == rows["scene_analysis/doors-full/prior"] == DOOR_ACF
     assert rows["scene_analysis/doors-partial/raw"]["thin_stretch"] == 3.0
-    assert rows["scene_analysis/text-sign/raw"] == {} == rows["feature_extractors/exact"]
+    assert rows["scene_analysis/text-sign/raw"] == TEXT_SIGN_ACF
+    assert rows["scene_analysis/text-sign/prior"]["wall_view_classes"] == ["text", "sign"]
+    assert rows["feature_extractors/exact"] == {}
+    assert "wall_views" not in rows["training_size/900"]
     # the run's own overrides win: {"thin_stretch": null} turns them off, and the
     # 900-image rows still share one training
     off = ReproduceOptions(acf={"thin_stretch": None, "n_jitter": 12})
     tasks = [t for r in build_tasks(off).values() for _, t in r]
     assert all(t.config["acf"]["thin_stretch"] is None for t in tasks
                if "doors" in str(t.config.get("train", "")))
+    views_off = build_tasks(ReproduceOptions(acf={"wall_views": False}))["scene_analysis"]
+    assert all(t.config["acf"]["wall_views"] is False for n, t in views_off if "text" in n)
     assert len(share_training(tasks)[0]) == len(tasks) - 1

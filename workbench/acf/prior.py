@@ -123,7 +123,9 @@ N_PRIOR_CHANNELS: int = 3
 
 def prior_channels(conf: np.ndarray) -> np.ndarray:
     """Floor, wall (left + middle + right) and ceiling confidences, (H, W, 3) float32."""
-    return np.stack([conf[..., 0], conf[..., 1:4].sum(axis=2), conf[..., 4]], axis=2)
+    # the wall sum written out: the same additions as ``sum(axis=2)``, twice as fast
+    return np.stack([conf[..., 0], conf[..., 1] + conf[..., 2] + conf[..., 3], conf[..., 4]],
+                    axis=2)
 
 
 #: Channels :func:`line_channels` adds in ``prior`` mode with ``AcfOptions.vp_lines``.

@@ -22,6 +22,7 @@ References
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 import warnings
@@ -347,12 +348,23 @@ def _collect_boxes(
     return gts, {"small": n_small}
 
 
+def prepared_budget_mb() -> float:
+    """Memory for the training images with their mode applied: 2 GB, or an eighth of
+    the machine's memory when that is less (enough for the layout channels of 900
+    images of 640 x 480 in ``prior`` mode, 1.7 GB in float16)."""
+    try:
+        total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (AttributeError, ValueError, OSError):  # not a POSIX system: a safe size
+        return 1024.0
+    return float(min(2048.0, total / 8))
+
+
 class _Images:
     """Prepared training images (mode applied), decoded on demand in two threads."""
 
     def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2,
                  cache_mb: float = 1024, layouts: str = "recover",
-                 vp_lines: bool = False) -> None:
+                 vp_lines: bool = False, prepared_mb: float | None = None) -> None:
         self.dataset = dataset
         self.prior = prior
         self.n_jobs = n_jobs
@@ -361,6 +373,10 @@ class _Images:
         self.cache: dict[int, np.ndarray] = {}
         self.prepared: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         self.budget = int(cache_mb * 2**20)
+        # the mode's images and layout channels: a stage's pass over 900 images in
+        # prior mode would otherwise make them again (about 20 ms per image)
+        self.prepared_budget = int((prepared_budget_mb() if prepared_mb is None
+                                    else prepared_mb) * 2**20)
 
     def image(self, i: int) -> np.ndarray:
         """The decoded (or rendered) image, kept in memory while the budget allows."""
@@ -394,10 +410,14 @@ class _Images:
                    None if out[1] is None else stretch_image(out[1], factor))
         else:
             out = self._apply_mode(self.image(i), self.dataset.annotation(i))
-        size = out[0].nbytes + (0 if out[1] is None else out[1].nbytes)
-        if (stretched or i in self.cache) and size <= self.budget:
+        # the decoded image the prior mode passes on is counted in the image cache
+        size = sum(a.nbytes for a in out if a is not None and a is not self.cache.get(i))
+        if size <= self.prepared_budget:
             self.prepared[i] = out
-            self.budget -= size
+            self.prepared_budget -= size
+            if self.prior == "overlay":  # the blend replaces the decoded image for good
+                raw = self.cache.pop(i, None)
+                self.budget += 0 if raw is None else raw.nbytes
         return out[0], None if out[1] is None else out[1].astype(np.float32)
 
     def _apply_mode(self, img: np.ndarray, ann: Any) -> tuple[np.ndarray, np.ndarray | None]:
@@ -706,7 +726,7 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
                         opts, prior, filters=filters)
     neg_source = ConcatDatasetIndex(dataset, negatives)
     sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts,
-                                   vp_lines=opts.vp_lines)]
+                                vp_lines=opts.vp_lines, prepared_mb=512)]
                        if negatives is not None
                        else [])
     x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in

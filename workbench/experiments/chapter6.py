@@ -42,6 +42,14 @@ THESIS_TRAIN_SIZES = (130, 170, 300, 900)
 #: turns them off. Not for text + sign (plates and signs are not thin) nor real data
 #: (no gain on the real doors, docs/acf.md "Eleventh session").
 DOOR_ACF: dict[str, Any] = {"thin_stretch": 3.0}
+#: AcfOptions of the text + sign experiment under the run's ``acf`` overrides: in
+#: ``prior`` mode the detector also scans each wall warped to a fronto-parallel view
+#: (:mod:`workbench.acf.wall_views`), where a plate or sign seen at an angle looks as
+#: it does head-on (500 / 150 scenes: AP 0.822 -> 0.861, docs/acf.md "Twelfth
+#: session"). Detection only: the training is the same. ``raw`` and ``overlay`` have no
+#: views; ``--acf '{"wall_views": false}'`` turns them off. Not for doors (a loss on
+#: rendered doors) nor real data (no change on the exit signs).
+TEXT_SIGN_ACF: dict[str, Any] = {"wall_views": True, "wall_view_classes": ["text", "sign"]}
 
 
 @dataclass(frozen=True)
@@ -64,7 +72,8 @@ class ReproduceOptions:
         Size of the synthetic images (the thesis's 640 x 480; quick runs use half).
     acf : dict
         :class:`workbench.acf.AcfOptions` overrides for every detector; the rendered-door
-        experiments apply them over :data:`DOOR_ACF` (thin-object models).
+        experiments apply them over :data:`DOOR_ACF` (thin-object models), text + sign
+        over :data:`TEXT_SIGN_ACF` (wall views in ``prior`` mode).
     """
 
     quick: bool = False
@@ -152,7 +161,8 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
             "doors-full": ("doors", s["doors"], ["door"], {"visibility": "full"}, door_acf),
             "doors-partial": ("doors", s["doors"], ["door"], {"visibility": "partial"},
                               door_acf),
-            "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {}, acf),
+            "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {},
+                          {**TEXT_SIGN_ACF, **acf}),
         }
         for case, (preset, (ntr, nte), classes, extra, case_acf) in cases.items():
             train = _synth(preset, ntr, seed, o, **extra)

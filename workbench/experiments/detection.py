@@ -159,6 +159,8 @@ def train_and_evaluate(
     )
     if "thin" in detector.metadata:  # thin-object models (AcfOptions.thin_stretch)
         result["thin"] = detector.metadata["thin"]
+    if detector.options.wall_views and detector.prior == "prior":  # AcfOptions.wall_views
+        result["wall_views"] = list(detector.options.wall_view_classes or detector.classes)
     return result
 
 

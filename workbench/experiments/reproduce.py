@@ -131,7 +131,7 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
     table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
                   "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
                   "confidences as channels and windows gated to walls. " + _thin_note(rows)
-                  ).strip()
+                  + " " + _views_note(rows)).strip()
     return [table, scene_findings(rows), *figs]
 
 
@@ -146,6 +146,19 @@ def _thin_note(rows: dict[str, Any]) -> str:
             f"doors seen nearly edge-on, trained and scanned on the image stretched "
             f"{stretch:g}x horizontally (AcfOptions.thin_stretch); their training is part "
             "of 'train s'.")
+
+
+def _views_note(rows: dict[str, Any]) -> str:
+    """Which rows' detectors also scan the wall views, for a table's note."""
+    with_views = {n: r["wall_views"] for n, r in rows.items()
+                  if isinstance(r, dict) and r.get("wall_views")}
+    if not with_views:
+        return ""
+    names = ", ".join(f"{n} ({', '.join(c)})" for n, c in with_views.items())
+    return (f"Rows {names} also scan the wall views for those classes: each wall of the "
+            "recovered layout warped to a fronto-parallel view by its vanishing directions, "
+            "the boxes mapped back and pooled with the image's (AcfOptions.wall_views); "
+            "part of 'detect s/img'.")
 
 
 #: The issue's targets for the scene-analysis rows: (minimum AP, maximum LAMR).
