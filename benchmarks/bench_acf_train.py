@@ -9,12 +9,19 @@ absolute times are inflated by other jobs). ``--profile`` adds the functions
 that take the time (cProfile, main thread only: the pool threads that compute
 positives and mine negatives show up as waits).
 
+``--acf JSON`` overrides fields of ``AcfOptions`` (the reproduction's door rows:
+``'{"thin_stretch": 3}'``). ``--prepared-mb MB`` sets the memory for the images with
+their mode applied (``workbench.acf.train.prepared_budget_mb``; 0: made again on every
+pass, as when 900 ``prior`` images did not fit before the thirteenth session), to
+measure what that cache saves against the default in the same way.
+
 Target (issue #4): under 600 s on 2 cores.
 
 Usage::
 
     python benchmarks/bench_acf_train.py [--spec "synth:doors?n=900&seed=0&visibility=full"]
         [--classes door] [--prior raw] [--n-weak 32,128,512,2048] [--jobs 2] [--profile]
+        [--acf JSON] [--prepared-mb MB]
 """
 
 from __future__ import annotations
@@ -38,12 +45,17 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--profile", action="store_true", help="print the top functions")
+    ap.add_argument("--acf", default="{}", help="AcfOptions overrides as JSON")
+    ap.add_argument("--prepared-mb", type=float, default=None,
+                    help="memory for the prepared images (default: prepared_budget_mb())")
     args = ap.parse_args()
     import cv2
 
-    from workbench.acf import AcfOptions, train_detector
+    import workbench.acf.train as train_module
+    from workbench.acf import train_detector
     from workbench.datasets import load
     from workbench.datasets.base import ListDataset
+    from workbench.experiments.detection import acf_options
 
     cv2.setNumThreads(1)
     spec_data = load(args.spec)
@@ -54,9 +66,13 @@ def main() -> int:
                        extras_=None)
     t_render = time.perf_counter() - t0
     print(f"{args.spec}: {len(data)} images, rendered in {t_render:.1f} s")
-    opts = AcfOptions()
+    overrides = json.loads(args.acf)
     if args.n_weak:
-        opts = AcfOptions(n_weak=tuple(int(v) for v in args.n_weak.split(",")))
+        overrides["n_weak"] = [int(v) for v in args.n_weak.split(",")]
+    opts = acf_options(overrides)
+    if args.prepared_mb is not None:
+        train_module.prepared_budget_mb = lambda: args.prepared_mb
+    budget = train_module.prepared_budget_mb()
     prof = cProfile.Profile() if args.profile else None
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
@@ -76,10 +92,11 @@ def main() -> int:
               f"new negatives {st['n_new_neg']}")
     print(f"train: {t_train:.1f} s wall, {cpu:.1f} s CPU (target < 600 s wall), "
           f"peak RSS {peak:.0f} MB, {len(det.models)} aspect models, n_weak {opts.n_weak}, "
-          f"load average {load0:.1f} -> {load1:.1f}")
+          f"prepared-image memory {budget:.0f} MB, load average {load0:.1f} -> {load1:.1f}")
     print(json.dumps({"spec": args.spec, "n_images": len(data), "render_s": round(t_render, 1),
                       "train_s": round(t_train, 1), "cpu_s": round(cpu, 1),
-                      "peak_rss_mb": round(peak), "load": [round(load0, 1), round(load1, 1)],
+                      "peak_rss_mb": round(peak), "prepared_mb": round(budget),
+                      "acf": overrides, "load": [round(load0, 1), round(load1, 1)],
                       "stages": det.metadata.get("stages", [])}))
     if prof:
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)

@@ -144,9 +144,9 @@ def test_training_layouts_come_from_recover_like_detect(monkeypatch):
 
 @pytest.mark.parametrize("prior", ["overlay", "prior"])
 def test_prepared_images_are_kept_and_equal_the_ones_made_again(monkeypatch, prior):
-    """A stage's pass over the training images finds their mode applied in memory: the
-    layout channels of a 900-image prior training (1.7 GB in float16) used to be made
-    again on every pass, since the decoded image was counted twice against one budget."""
+    """A stage's pass over the training images finds their mode applied in memory. The
+    layout channels of a 900-image prior training were kept for about a fifth of the
+    images, since the decoded image was counted twice against one budget of 1 GB."""
     calls = []
 
     def fake_recover(image, **kw):

@@ -61,7 +61,7 @@ from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
 __all__ = ["train_detector", "calibrate_cascade", "crop_window", "window_crops", "box_iou",
-           "member_seeds", "pooled_detector"]
+           "member_seeds", "pooled_detector", "prepared_budget_mb"]
 
 
 @dataclass
@@ -350,8 +350,8 @@ def _collect_boxes(
 
 def prepared_budget_mb() -> float:
     """Memory for the training images with their mode applied: 2 GB, or an eighth of
-    the machine's memory when that is less (enough for the layout channels of 900
-    images of 640 x 480 in ``prior`` mode, 1.7 GB in float16)."""
+    the machine's memory when that is less. In ``prior`` mode with the line channels a
+    640 x 480 image's channels take 3.7 MB in float16: 2 GB hold about 550 of them."""
     try:
         total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**20
     except (AttributeError, ValueError, OSError):  # not a POSIX system: a safe size

@@ -128,10 +128,10 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
                     curves.append((f"{prior} {cls}", ev))
         figs.append(Figure(f"{case}: raw vs overlay vs prior", curves_figure(case, curves),
                            f"scene_{case}"))
-    table.note = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
-                  "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
-                  "confidences as channels and windows gated to walls. " + _thin_note(rows)
-                  + " " + _views_note(rows)).strip()
+    lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
+            "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
+            "confidences as channels and windows gated to walls.")
+    table.note = " ".join(n for n in (lead, _thin_note(rows), _views_note(rows)) if n)
     return [table, scene_findings(rows), *figs]
 
 
