@@ -12,8 +12,7 @@ positives and mine negatives show up as waits).
 ``--acf JSON`` overrides fields of ``AcfOptions`` (the reproduction's door rows:
 ``'{"thin_stretch": 3}'``). ``--prepared-mb MB`` sets the memory for the images with
 their mode applied (``workbench.acf.train.prepared_budget_mb``; 0: made again on every
-pass, as when 900 ``prior`` images did not fit before the thirteenth session), to
-measure what that cache saves against the default in the same way.
+pass), to measure what that cache saves against the default in the same way.
 
 Target (issue #4): under 600 s on 2 cores.
 
@@ -49,6 +48,10 @@ def main() -> int:
     ap.add_argument("--prepared-mb", type=float, default=None,
                     help="memory for the prepared images (default: prepared_budget_mb())")
     args = ap.parse_args()
+    try:
+        overrides = json.loads(args.acf)
+    except json.JSONDecodeError as e:
+        ap.error(f"--acf is not JSON: {e}")
     import cv2
 
     import workbench.acf.train as train_module
@@ -66,7 +69,6 @@ def main() -> int:
                        extras_=None)
     t_render = time.perf_counter() - t0
     print(f"{args.spec}: {len(data)} images, rendered in {t_render:.1f} s")
-    overrides = json.loads(args.acf)
     if args.n_weak:
         overrides["n_weak"] = [int(v) for v in args.n_weak.split(",")]
     opts = acf_options(overrides)
