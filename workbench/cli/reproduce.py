@@ -33,7 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--acf", default=None, metavar="JSON",
                    help='AcfOptions overrides for every detector, e.g. \'{"n_jitter": 12}\' '
                         "(default: the toolbox's options; the rendered-door rows add "
-                        'thin-object models, \'{"thin_stretch": null}\' turns them off)')
+                        'thin-object models, \'{"thin_stretch": null}\' turns them off; the '
+                        "text + sign prior row scans the wall views, "
+                        '\'{"wall_views": false}\' turns them off)')
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
