@@ -157,7 +157,9 @@ def _int_list(value: str, what: str) -> tuple[int, ...]:
 def run_train(args: argparse.Namespace) -> int:
     from workbench.acf import AcfOptions, train_detector
     from workbench.errors import WorkbenchError
+    from workbench.runtime import tune_process
 
+    tune_process()  # the training's own threads fill the cores: results are unchanged
     classes = [c.strip() for c in args.classes.split(",") if c.strip()]
     base = AcfOptions()
     n_weak = base.n_weak

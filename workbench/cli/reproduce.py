@@ -63,7 +63,9 @@ def _acf_overrides(text: str | None) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from workbench.experiments import EXPERIMENTS, ReproduceOptions, reproduce
+    from workbench.runtime import tune_process
 
+    tune_process()  # this process runs the tasks itself when --jobs is 1
     experiments = tuple(args.experiments) if args.experiments else EXPERIMENTS
     options = ReproduceOptions(quick=args.quick, seed=args.seed, experiments=experiments,
                                real=tuple(args.data_real), folds=args.folds,

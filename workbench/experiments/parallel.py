@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 
 from workbench.errors import WorkbenchError
 from workbench.experiments.cache import ResultCache
+from workbench.runtime import tune_process
 
 __all__ = ["Task", "run_tasks"]
 
@@ -53,6 +54,13 @@ class Task:
 
 
 def _run_task(task: Task) -> Any:
+    """Run a task in a worker process (joblib, Dask), set up for CPU-bound work.
+
+    The workers fill the cores one task each, so OpenCV gets one thread, and freed
+    memory stays in the process (:func:`workbench.runtime.tune_process`; results are
+    unchanged). Tasks run in the calling process keep its settings.
+    """
+    tune_process()
     return task.run()
 
 
