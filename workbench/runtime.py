@@ -21,19 +21,25 @@ huge-page requests off and gives OpenCV one thread. None of this changes a resul
 the same arithmetic runs in the same order (a training's arrays are equal with and
 without it, tested). It is meant for processes that do nothing but such work: the
 ``workbench`` commands that train and the reproduction's worker processes call it. A
-notebook keeps the libraries' defaults unless it calls it.
+notebook keeps the libraries' defaults unless it calls it. ``WORKBENCH_TUNE_PROCESS=0``
+in the environment turns it off, workers included.
 """
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
 import sys
 
 import cv2
 import numpy as np
 
-__all__ = ["MALLOC_SETTINGS", "tune_process"]
+__all__ = ["MALLOC_SETTINGS", "ENV", "tune_process"]
+
+#: Environment variable that turns :func:`tune_process` off when set to ``0`` (worker
+#: processes inherit it): to compare a run with and without the settings.
+ENV = "WORKBENCH_TUNE_PROCESS"
 
 #: glibc ``mallopt`` parameters and values: freed memory stays in the process up to a
 #: 4 GB heap top (``M_TRIM_THRESHOLD``), the heap grows 256 MB at a time
@@ -71,12 +77,17 @@ def tune_process(opencv_threads: int = 1) -> dict[str, object]:
 
     Returns
     -------
-    dict with ``mallopt`` (the :data:`MALLOC_SETTINGS` names glibc took, empty on
-    other C libraries), ``numpy_hugepages`` (whether NumPy still asks for huge pages)
-    and ``opencv_threads`` (OpenCV's thread count now).
+    dict with ``applied`` (False when the environment variable :data:`ENV` is ``0``:
+    then nothing is changed), ``mallopt`` (the :data:`MALLOC_SETTINGS` names glibc
+    took, empty on other C libraries), ``numpy_hugepages`` (False once NumPy no longer
+    asks for huge pages, None when left as it is) and ``opencv_threads`` (OpenCV's
+    thread count now).
 
     Calling it again changes nothing more.
     """
+    if os.environ.get(ENV, "1").strip() == "0":
+        return {"applied": False, "mallopt": [], "numpy_hugepages": None,
+                "opencv_threads": cv2.getNumThreads()}
     taken = _mallopt(MALLOC_SETTINGS)
     # NumPy's switch is private; NUMPY_MADVISE_HUGEPAGE=0 is the documented one, but it
     # is read once, when NumPy is imported
@@ -88,5 +99,5 @@ def tune_process(opencv_threads: int = 1) -> dict[str, object]:
         hugepages = False
     if opencv_threads > 0:
         cv2.setNumThreads(int(opencv_threads))
-    return {"mallopt": taken, "numpy_hugepages": hugepages,
+    return {"applied": True, "mallopt": taken, "numpy_hugepages": hugepages,
             "opencv_threads": cv2.getNumThreads()}

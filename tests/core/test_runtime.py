@@ -20,8 +20,10 @@ def opencv_threads_restored():
     cv2.setNumThreads(n)
 
 
-def test_tune_process_applies_every_setting_on_glibc(opencv_threads_restored):
+def test_tune_process_applies_every_setting_on_glibc(monkeypatch, opencv_threads_restored):
+    monkeypatch.delenv(runtime.ENV, raising=False)
     applied = runtime.tune_process()
+    assert applied["applied"] is True
     assert applied["opencv_threads"] == 1 == cv2.getNumThreads()
     assert applied["numpy_hugepages"] is False
     if sys.platform.startswith("linux") and "glibc" in " ".join(
@@ -31,9 +33,18 @@ def test_tune_process_applies_every_setting_on_glibc(opencv_threads_restored):
     assert runtime.tune_process() == applied
 
 
-def test_opencv_threads_zero_leaves_opencv_alone(opencv_threads_restored):
+def test_opencv_threads_zero_leaves_opencv_alone(monkeypatch, opencv_threads_restored):
+    monkeypatch.delenv(runtime.ENV, raising=False)
     cv2.setNumThreads(3)
     assert runtime.tune_process(opencv_threads=0)["opencv_threads"] == 3
+
+
+def test_the_environment_variable_turns_it_off(monkeypatch, opencv_threads_restored):
+    cv2.setNumThreads(3)
+    monkeypatch.setenv(runtime.ENV, "0")
+    assert runtime.tune_process() == {"applied": False, "mallopt": [],
+                                      "numpy_hugepages": None, "opencv_threads": 3}
+    assert cv2.getNumThreads() == 3
 
 
 def test_no_mallopt_off_linux(monkeypatch):

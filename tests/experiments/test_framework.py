@@ -56,6 +56,28 @@ def test_joblib_processes_give_the_same_results(tmp_path):
     assert run_tasks(tasks, cache=ResultCache(None), n_jobs=2, progress=False) == [0, 1, 4, 9]
 
 
+def opencv_threads(x: int) -> int:
+    import cv2
+
+    return cv2.getNumThreads()
+
+
+def test_worker_processes_are_tuned_and_the_calling_process_is_not(monkeypatch):
+    """Workers run tasks with one OpenCV thread (workbench.runtime.tune_process); a task
+    run in the calling process keeps that process's settings."""
+    import cv2
+
+    monkeypatch.delenv("WORKBENCH_TUNE_PROCESS", raising=False)
+    tasks = [Task("threads", opencv_threads, {"x": i}) for i in range(2)]
+    assert run_tasks(tasks, cache=ResultCache(None), n_jobs=2, progress=False) == [1, 1]
+    before = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(2)
+        assert run_tasks(tasks, cache=ResultCache(None), n_jobs=1, progress=False) == [2, 2]
+    finally:
+        cv2.setNumThreads(before)
+
+
 def test_dask_local_cluster_runs_the_same_tasks(tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
