@@ -11,7 +11,9 @@ Runs go one after the other, each alone on the machine, or ``--at-once N`` copie
 the same training together (the reproduction runs two trainings at once on two
 cores, and the settings save less there: an idle core no longer hides OpenCV's
 spinning threads). Rendered images are kept on disk between runs when
-``WORKBENCH_RENDER_CACHE`` names a folder.
+``WORKBENCH_RENDER_CACHE`` names a folder. The first run of a fresh checkout also
+compiles the numba kernels, so the order alternates between repeats; use ``--repeat 2``
+or more there.
 
 Usage::
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -87,12 +90,16 @@ def main() -> int:
     runs: dict[str, list[dict]] = {"default": [], "tuned": []}
     base = [sys.executable, __file__, "--spec", args.spec, "--classes", args.classes,
             "--prior", args.prior, "--acf", args.acf]
+    # the tuned runs tune even when the caller's environment turns the settings off
+    env = {k: v for k, v in os.environ.items() if k != "WORKBENCH_TUNE_PROCESS"}
     print(f"{args.spec}, {args.prior} mode, {args.repeat} run(s) of each setting, "
           f"{args.at_once} at once")
-    for _ in range(args.repeat):
-        for setting in runs:
+    for rep in range(args.repeat):
+        # alternate which setting goes first: the very first run of a checkout also
+        # compiles the numba kernels into their cache
+        for setting in (list(runs) if rep % 2 == 0 else list(runs)[::-1]):
             procs = [subprocess.Popen(base + ["--child", setting], text=True,
-                                      stdout=subprocess.PIPE)
+                                      stdout=subprocess.PIPE, env=env)
                      for _ in range(args.at_once)]
             for p in procs:
                 out, _ = p.communicate()
