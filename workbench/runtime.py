@@ -28,7 +28,7 @@ in the environment turns it off, workers included.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
+import functools
 import os
 import sys
 
@@ -52,17 +52,26 @@ MALLOC_SETTINGS: dict[str, tuple[int, int]] = {
 }
 
 
+@functools.cache
+def _c_mallopt():
+    """The C library's ``mallopt``, looked up once (the workers tune before every task),
+    or None where it has none."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt  # the symbols this process already has
+    except (OSError, AttributeError):  # musl and other C libraries have no mallopt
+        return None
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mallopt.restype = ctypes.c_int
+    return mallopt
+
+
 def _mallopt(settings: dict[str, tuple[int, int]]) -> list[str]:
     """Apply ``mallopt`` settings where the C library is glibc; names of those taken."""
     if not sys.platform.startswith("linux"):
         return []
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):  # musl and other C libraries have no mallopt
+    mallopt = _c_mallopt()
+    if mallopt is None:
         return []
-    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    mallopt.restype = ctypes.c_int
     return [name for name, (param, value) in settings.items() if mallopt(param, value) == 1]
 
 
