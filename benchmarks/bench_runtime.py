@@ -91,7 +91,9 @@ def main() -> int:
     base = [sys.executable, __file__, "--spec", args.spec, "--classes", args.classes,
             "--prior", args.prior, "--acf", args.acf]
     # the tuned runs tune even when the caller's environment turns the settings off
-    env = {k: v for k, v in os.environ.items() if k != "WORKBENCH_TUNE_PROCESS"}
+    from workbench.runtime import ENV
+
+    env = {k: v for k, v in os.environ.items() if k != ENV}
     print(f"{args.spec}, {args.prior} mode, {args.repeat} run(s) of each setting, "
           f"{args.at_once} at once")
     for rep in range(args.repeat):

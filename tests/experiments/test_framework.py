@@ -67,7 +67,9 @@ def test_worker_processes_are_tuned_and_the_calling_process_is_not(monkeypatch):
     run in the calling process keeps that process's settings."""
     import cv2
 
-    monkeypatch.delenv("WORKBENCH_TUNE_PROCESS", raising=False)
+    from workbench.runtime import ENV
+
+    monkeypatch.delenv(ENV, raising=False)
     tasks = [Task("threads", opencv_threads, {"x": i}) for i in range(2)]
     assert run_tasks(tasks, cache=ResultCache(None), n_jobs=2, progress=False) == [1, 1]
     before = cv2.getNumThreads()
