@@ -174,6 +174,42 @@ def test_open_door_leaf_is_an_object_of_the_door_and_the_doorway_shows_beyond():
     assert box.extra["state"] == "open" and box.visible_fraction > 0.95
 
 
+def test_open_door_whose_frame_is_out_of_view_still_has_a_box_around_its_leaf():
+    # beside the east wall, looking north: the leaf swung into the room is in view,
+    # its frame in the wall is not. The door must still be an object of the image
+    # (truncated), not background (before the fix it had no box at all)
+    plan = door_room(state="open", handle_side="right")
+    out = render(plan, cam(3.0, 0.3, yaw=math.radians(90)), rng=0, shade=False)
+    code = INSTANCE_BASE["door"]
+    seen = out.instance_id == code
+    assert (seen & (out.faces == FACE_CODES["object"])).sum() > 1000
+    assert not (seen & (out.faces != FACE_CODES["object"])).any()   # no frame pixel
+    (box,) = out.boxes
+    assert box.extra["truncated"] and box.partial and 0 < box.visible_fraction < 0.5
+    ys, xs = np.nonzero(seen)
+    assert box.x <= xs.min() + 0.5 and box.x + box.w >= xs.max() + 0.5
+    assert box.y <= ys.min() + 0.5 and box.y + box.h >= ys.max() + 0.5
+
+
+@settings(max_examples=25, deadline=None)
+@given(x=st.floats(0.3, 3.7), y=st.floats(0.3, 2.7), yaw=st.floats(-math.pi, math.pi),
+       state=st.sampled_from(["ajar", "open"]), double=st.booleans())
+def test_every_door_seen_by_enough_pixels_has_a_box_holding_them(x, y, yaw, state, double):
+    plan = room(doors=[Door(1, 1.5, state=state, style="double" if double else "panel",
+                            width_m=1.4 if double else 0.9), Door(2, 2.0, state=state)])
+    out = render(plan, cam(x, y, 1.2, yaw, w=96, h=72), rng=0, shade=False)
+    boxes = {b.extra["instance_id"]: b for b in out.boxes}
+    for j in range(2):
+        code = INSTANCE_BASE["door"] + j
+        ys, xs = np.nonzero(out.instance_id == code)
+        if len(xs) < RenderOptions().min_visible_px:
+            continue
+        b = boxes[code]   # every door seen by enough pixels has its box, around
+        # the centres of its pixels (the box is the projection; a pixel is a square)
+        assert b.x <= xs.min() + 0.5 and b.x + b.w >= xs.max() + 0.5
+        assert b.y <= ys.min() + 0.5 and b.y + b.h >= ys.max() + 0.5
+
+
 def test_opening_lets_rays_through_the_wall():
     plan = room(openings=[Opening(1, 1.5, width_m=1.0, height_m=2.0)])
     out = render(plan, cam(0.5, 1.5), rng=0, shade=False)

@@ -417,8 +417,10 @@ class SynthDataset(Dataset):
         partial = accept is _want_partial
         aim_at = None
         if partial and kind == "door" and rng.random() < _OCCLUDER_PROB:
-            # a furniture box in front of one door, so that it is occluded, not only cut
-            aim_at = targets[int(rng.integers(len(targets)))]
+            # a furniture box in front of one door, so that it is occluded, not only cut;
+            # the door is shut, since its leaf could not swing open through the box
+            k = int(rng.integers(len(targets)))
+            plan.doors[k] = aim_at = replace(plan.doors[k], state="closed")
             plan.clutter.append(_occluder(plan, aim_at, rng))
         seeds = rng.integers(2**63, size=2)
         renderer = Renderer(plan, rng=int(seeds[0]), options=self._render_opts)

@@ -27,7 +27,8 @@ image and, computed from the same ray casting,
   rooms, the bounding rectangle of the plan. ``room_type`` is its LSUN type
   (:func:`lsun_room_type`).
 * ``boxes`` -- one :class:`~workbench.annotation.Box` per door (``door``), text plate
-  (``text``) and sign (``sign``) seen by at least ``min_visible_px`` pixels: the
+  (``text``) and sign (``sign``) seen by at least ``min_visible_px`` pixels (a door's
+  pixels are those of its frame and, ajar or open, of its leaves): the
   projection of the full object clipped to the image, with ``visible_fraction`` =
   (unoccluded / all pixels of the object inside the image, from the instance and
   depth buffers) x (share of the object's surface inside the viewing frustum), and
@@ -685,47 +686,69 @@ class Renderer:
 
     # ------------------------------------------------------------ boxes
     def _boxes(self, camera, R, Rt, C, depth, instance_id) -> list[Box]:
+        """One box per item seen by at least ``min_visible_px`` pixels.
+
+        An item's pixels are those of all its quads: a door's frame and, when it is
+        ajar or open, its leaves. A leaf swung into the room can be in view while its
+        frame is not (the camera beside the doorway): the door is then still an
+        object in the image, so it gets its (truncated) box rather than none, which
+        would make its leaf a background that a detector is trained and scored on.
+        """
         items = self._items
         if not items:
             return []
-        o = np.array([it["quad"][0] for it in items], float)
-        e1 = np.array([it["quad"][1] for it in items], float)
-        e2 = np.array([it["quad"][2] for it in items], float)
+        # every quad of every item; owner[p] is the item of quad p (frames first)
+        quads = [it["quad"] for it in items]
+        owner = list(range(len(items)))
+        for k, it in enumerate(items):
+            for leaf in it.get("leaves", ()):
+                quads.append(leaf)
+                owner.append(k)
+        owner = np.asarray(owner, np.int64)
+        o = np.array([q[0] for q in quads], float)
+        e1 = np.array([q[1] for q in quads], float)
+        e2 = np.array([q[2] for q in quads], float)
         n = np.cross(e1, e2)
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         W, H = camera.width, camera.height
-        bbox = np.empty((len(items), 4), np.int64)
+        bbox = np.empty((len(quads), 4), np.int64)
         K.quad_bboxes(R, C, camera.fx, camera.fy, camera.cx, camera.cy, W, H, _NEAR_M, o, e1,
                       e2, bbox)
-        code = np.array([it["code"] for it in items], np.int32)
-        counts = np.empty((len(items), 2), np.int64)
-        vis = np.empty((len(items), 4), np.int64)
+        code = np.array([items[k]["code"] for k in owner], np.int32)
+        counts = np.empty((len(quads), 2), np.int64)
+        vis = np.empty((len(quads), 4), np.int64)
         K.visibility(Rt, C, camera.fx, camera.fy, camera.cx, camera.cy, _NEAR_M, o, e1, e2, n,
                      bbox, code, depth, instance_id, 0.01, counts, vis)
         boxes = []
         for k, it in enumerate(items):
-            inside, visible = int(counts[k, 0]), int(counts[k, 1])
+            parts = np.nonzero(owner == k)[0]
+            # a pixel where a leaf covers its frame counts for both quads, inside and
+            # visible alike, so the visible fraction is hardly changed by it
+            inside, visible = (int(v) for v in counts[parts].sum(axis=0))
             if visible < self.options.min_visible_px:
                 continue
-            corners = np.array([o[k], o[k] + e1[k], o[k] + e1[k] + e2[k], o[k] + e2[k]])
-            full, _ = _project_clipped(camera, corners)
-            img_poly = _clip_to_rect(full, W, H)
-            if len(img_poly) < 3 or _polygon_area(img_poly) <= 0:
+            polys, areas, in_view = [], [], []
+            for p in parts:
+                corners = np.array([o[p], o[p] + e1[p], o[p] + e1[p] + e2[p], o[p] + e2[p]])
+                poly = _clip_to_rect(_project_clipped(camera, corners)[0], W, H)
+                if len(poly) >= 3 and _polygon_area(poly) > 0:
+                    polys.append(poly)
+                areas.append(float(np.linalg.norm(np.cross(e1[p], e2[p]))))
+                in_view.append(_frustum_fraction(camera, corners))
+            if not polys:
                 continue
-            for lo, l1, l2 in it.get("leaves", ()):
-                lo = np.asarray(lo, float)
-                leaf = np.array([lo, lo + l1, lo + np.add(l1, l2), lo + np.asarray(l2)])
-                leaf_poly = _clip_to_rect(_project_clipped(camera, leaf)[0], W, H)
-                if len(leaf_poly) >= 3 and _polygon_area(leaf_poly) > 0:
-                    img_poly = np.concatenate([img_poly, leaf_poly])
+            img_poly = np.concatenate(polys)
             x0, y0 = np.maximum(img_poly.min(axis=0), 0.0)
             x1, y1 = np.minimum(img_poly.max(axis=0), (W, H))
             if x1 - x0 < 1 or y1 - y0 < 1:
                 continue
-            in_view = _frustum_fraction(camera, corners)
-            truncated = in_view < 0.999
-            vf = (visible / max(inside, 1)) * in_view
-            vx0, vy0, vx1, vy1 = (int(v) for v in vis[k])
+            # share of the object's surface (frame and leaves, by area) inside the view
+            frac = float(np.dot(areas, in_view) / sum(areas))
+            truncated = frac < 0.999
+            vf = (visible / max(inside, 1)) * frac
+            v = vis[parts]
+            vx0, vy0 = int(v[:, 0].min()), int(v[:, 1].min())
+            vx1, vy1 = int(v[:, 2].max()), int(v[:, 3].max())
             extra = {"instance_id": int(it["code"]), "index": it["index"],
                      "truncated": bool(truncated),
                      "visible_box": [vx0, vy0, vx1 - vx0, vy1 - vy0], **it["extra"]}
