@@ -709,7 +709,8 @@ class Renderer:
         e1 = np.array([q[1] for q in quads], float)
         e2 = np.array([q[2] for q in quads], float)
         n = np.cross(e1, e2)
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        area = np.linalg.norm(n, axis=1)  # of each quad, square metres
+        n /= area[:, None]
         W, H = camera.width, camera.height
         bbox = np.empty((len(quads), 4), np.int64)
         K.quad_bboxes(R, C, camera.fx, camera.fy, camera.cx, camera.cy, W, H, _NEAR_M, o, e1,
@@ -727,13 +728,12 @@ class Renderer:
             inside, visible = (int(v) for v in counts[parts].sum(axis=0))
             if visible < self.options.min_visible_px:
                 continue
-            polys, areas, in_view = [], [], []
+            polys, in_view = [], []
             for p in parts:
                 corners = np.array([o[p], o[p] + e1[p], o[p] + e1[p] + e2[p], o[p] + e2[p]])
                 poly = _clip_to_rect(_project_clipped(camera, corners)[0], W, H)
                 if len(poly) >= 3 and _polygon_area(poly) > 0:
                     polys.append(poly)
-                areas.append(float(np.linalg.norm(np.cross(e1[p], e2[p]))))
                 in_view.append(_frustum_fraction(camera, corners))
             if not polys:
                 continue
@@ -743,7 +743,7 @@ class Renderer:
             if x1 - x0 < 1 or y1 - y0 < 1:
                 continue
             # share of the object's surface (frame and leaves, by area) inside the view
-            frac = float(np.dot(areas, in_view) / sum(areas))
+            frac = float(np.dot(area[parts], in_view) / area[parts].sum())
             truncated = frac < 0.999
             vf = (visible / max(inside, 1)) * frac
             v = vis[parts]
