@@ -7,6 +7,7 @@ from workbench.experiments import ReproduceOptions, ResultCache, config_hash
 from workbench.experiments.chapter6 import kfold_indices
 from workbench.experiments.parallel import Task, run_tasks
 from workbench.experiments.report import Figure, Report, Table, write_report
+from workbench.runtime import ENV
 
 CALLS: list[int] = []
 
@@ -66,8 +67,6 @@ def test_worker_processes_are_tuned_and_the_calling_process_is_not(monkeypatch):
     """Workers run tasks with one OpenCV thread (workbench.runtime.tune_process); a task
     run in the calling process keeps that process's settings."""
     import cv2
-
-    from workbench.runtime import ENV
 
     monkeypatch.delenv(ENV, raising=False)
     tasks = [Task("threads", opencv_threads, {"x": i}) for i in range(2)]
