@@ -2,6 +2,9 @@
 
 import json
 
+import numpy as np
+
+from workbench.annotation import Box
 from workbench.cli import main
 
 
@@ -23,6 +26,9 @@ def test_reproduce_quick_writes_the_report_and_a_second_run_reuses_the_cache(tmp
     assert first["cache_misses"] > 0
     # text + sign in prior mode also scans the wall views (TEXT_SIGN_ACF); the others not
     assert "Rows text-sign/prior (text, sign) also scan the wall views" in md
+    # every AP row has its bootstrap interval, and the findings judge by the paired one
+    assert md.count("AP 95 % interval") >= 2 and "vs raw AP" in md
+    assert "95 % interval" in md.split("Findings (computed from the table)")[1]
 
     assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "1", "--no-progress",
                  "--json"]) == 0
@@ -54,3 +60,54 @@ def test_the_scene_table_says_which_rows_scan_the_wall_views():
     assert note.startswith("Rows text-sign/prior (text, sign) also scan the wall views")
     assert "doors" not in note and "AcfOptions.wall_views" in note
     assert _views_note({"text-sign/raw": {}}) == ""
+
+
+def _result(dts, gts):
+    from workbench.experiments.detection import summarise_eval
+    from workbench.metrics import evaluate_detections
+
+    return {"per_class": {"door": summarise_eval(evaluate_detections(dts, gts)["door"])}}
+
+
+def _doors(rng, n):
+    gts, dts = [], []
+    for _ in range(n):
+        x, w = rng.uniform(0, 300), rng.uniform(20, 60)
+        gts.append([Box(x, 10, w, 2.5 * w, "door")])
+        found = rng.random() < 0.8
+        dts.append(([Box(x, 10, w, 2.5 * w, "door", score=float(rng.uniform(0.4, 1)))]
+                    if found else [])
+                   + [Box(rng.uniform(0, 300), 200, 30, 75, "door",
+                          score=float(rng.uniform(0, 0.9)))])
+    return dts, gts
+
+
+def test_findings_call_a_change_a_gain_only_when_its_paired_interval_excludes_zero():
+    from workbench.experiments.reproduce import ap_interval_of, scene_findings
+
+    dts, gts = _doors(np.random.default_rng(0), 150)
+    # prior: the same detections, its clutter scored under every door (clearly better);
+    # overlay: one image's clutter scored a little lower (a change within the noise)
+    prior = [[Box(*b.xywh, "door", score=b.score / 10 if b.y == 200 else b.score) for b in d]
+             for d in dts]
+    overlay = [list(d) for d in dts]
+    overlay[0] = [Box(*b.xywh, "door", score=b.score * 0.99 if b.y == 200 else b.score)
+                  for b in dts[0]]
+    rows = {"doors-full/raw": _result(dts, gts), "doors-full/overlay": _result(overlay, gts),
+            "doors-full/prior": _result(prior, gts)}
+    text = scene_findings(rows)
+    assert "prior vs raw AP +" in text and ": gain)" in text
+    assert "overlay vs raw AP" in text and "not resolved by the test set" in text
+    lo, hi = ap_interval_of(rows["doors-full/prior"])
+    assert lo < rows["doors-full/prior"]["per_class"]["door"]["ap_voc"] <= hi
+    assert f"(95 % interval {lo:.3f}–{hi:.3f})" in text
+    assert text.endswith("not met (the target AP lies above the interval).")  # 0.99 > hi
+
+
+def test_rows_without_ranked_matches_fall_back_to_the_tolerance():
+    from workbench.experiments.reproduce import ap_interval_of, scene_findings
+
+    rows = {"doors-full/raw": {"per_class": {"door": {"ap_voc": 0.8, "lamr": 0.4}}},
+            "doors-full/prior": {"per_class": {"door": {"ap_voc": 0.85, "lamr": 0.3}}}}
+    assert "prior vs raw AP +0.050 (gain)" in scene_findings(rows)
+    assert ap_interval_of(rows["doors-full/raw"]) is None

@@ -327,11 +327,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
                           "n_images": len(data), "classes": rows}, indent=1))
     else:
         print(f"{len(data)} images, IoU {args.iou}")
-        print(f"{'class':10s} {'boxes':>6s} {'AP voc':>7s} {'AP coco':>7s} {'AP mat':>7s} "
-              f"{'LAMR':>6s}")
+        print(f"{'class':10s} {'boxes':>6s} {'AP voc':>7s} {'95 % interval':>13s} "
+              f"{'AP coco':>7s} {'AP mat':>7s} {'LAMR':>6s}")
         for c, r in rows.items():
             def f(v):
                 return "   n/a" if v is None else f"{v:7.3f}"
-            print(f"{c:10s} {r['n_boxes']:6d} {f(r['ap_voc'])} {f(r['ap_coco'])} "
+            ci = r["ap_voc_95"]
+            ci = "n/a" if ci is None else f"{ci[0]:.3f}-{ci[1]:.3f}"
+            print(f"{c:10s} {r['n_boxes']:6d} {f(r['ap_voc'])} {ci:>13s} {f(r['ap_coco'])} "
                   f"{f(r['ap_matlab'])} {f(r['lamr'])}")
     return 0

@@ -75,10 +75,11 @@ def run(args: argparse.Namespace) -> int:
     def f(v):
         return "   n/a" if v is None else f"{v:6.3f}"
 
-    print(f"{'class':<20} {'AP voc':>6} {'AP coco':>7} {'AP mat':>6} {'LAMR':>6} "
-          f"{'LAMR m':>6} {'GT':>5} {'det':>6}")
-    for c, e in evals.items():
-        s = e.summary()
-        print(f"{c:<20} {f(s['ap_voc'])} {f(s['ap_coco']):>7} {f(s['ap_matlab'])} "
+    print(f"{'class':<20} {'AP voc':>6} {'95 % interval':>13} {'AP coco':>7} {'AP mat':>6} "
+          f"{'LAMR':>6} {'LAMR m':>6} {'GT':>5} {'det':>6}")
+    for c, s in result["classes"].items():
+        ci = s["ap_voc_95"]
+        ci = "n/a" if ci is None else f"{ci[0]:.3f}-{ci[1]:.3f}"
+        print(f"{c:<20} {f(s['ap_voc'])} {ci:>13} {f(s['ap_coco']):>7} {f(s['ap_matlab'])} "
               f"{f(s['lamr'])} {f(s['lamr_matlab'])} {s['n_gt']:>5} {s['n_det']:>6}")
     return 0

@@ -37,7 +37,14 @@ def _downsample(x: np.ndarray, n: int = CURVE_POINTS) -> list[float]:
 
 
 def summarise_eval(ev: Any) -> dict[str, Any]:
-    """A metrics.DetectionEval as a JSON dict (curves downsampled)."""
+    """A metrics.DetectionEval as a JSON dict (curves downsampled).
+
+    ``matches`` keeps every ranked detection's image and match
+    (:class:`workbench.metrics.bootstrap.RankedMatches`), which the report's
+    bootstrap intervals need; a few kB per class and test set.
+    """
+    from workbench.metrics.bootstrap import RankedMatches
+
     out: dict[str, Any] = {}
     for key in ("ap_voc", "ap_coco", "ap_matlab", "lamr", "lamr_matlab"):
         v = getattr(ev, key, None)
@@ -49,6 +56,8 @@ def summarise_eval(ev: Any) -> dict[str, Any]:
     for key in ("precision", "recall", "fppi", "miss_rate"):
         v = np.asarray(getattr(ev, key, []), dtype=float)
         out[key] = [float(x) for x in v[idx]] if v.size == n and v.size else _downsample(v)
+    if len(getattr(ev, "gt_per_image", ())):
+        out["matches"] = RankedMatches.of(ev).to_json()
     return out
 
 

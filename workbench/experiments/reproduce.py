@@ -61,6 +61,32 @@ def _mean_ev(result: dict[str, Any]) -> tuple[float | None, float | None]:
     return (float(np.mean(aps)) if aps else None, float(np.mean(lamrs)) if lamrs else None)
 
 
+def _matches(result: dict[str, Any]) -> list[Any] | None:
+    """The ranked matches of every class of one result, or None if one has none."""
+    from workbench.metrics.bootstrap import RankedMatches
+
+    evs = list(result.get("per_class", {}).values())
+    if not evs or any("matches" not in e for e in evs):
+        return None
+    return [RankedMatches.from_json(e["matches"]) for e in evs]
+
+
+def ap_interval_of(result: dict[str, Any]) -> tuple[float, float] | None:
+    """95 % bootstrap interval of a result's mean AP over its test images, or None
+    (no ranked matches, no ground truth)."""
+    from workbench.metrics.bootstrap import ap_interval
+
+    m = _matches(result)
+    if m is None:
+        return None
+    lo, hi = ap_interval(m)
+    return None if not np.isfinite(lo) else (lo, hi)
+
+
+def _interval_text(ci: tuple[float, float] | None) -> str | None:
+    return None if ci is None else f"{ci[0]:.3f}–{ci[1]:.3f}"
+
+
 def _feature_section(rows: dict[str, Any]) -> list[Any]:
     table = Table(
         "Feature extractors for label propagation (thesis 6.2.1)",
@@ -90,13 +116,14 @@ def _training_size_section(rows: dict[str, Any]) -> list[Any]:
     from workbench.experiments.report import png_of
 
     table = Table("Effect of training size (thesis 6.2.2)",
-                  ["thesis train images", "our train images", *THESIS_COLS, "train s"], [])
+                  ["thesis train images", "our train images", *THESIS_COLS, AP_CI_COL,
+                   "train s"], [])
     sizes, aps, lamrs = [], [], []
     for name, r in rows.items():
         ap, lamr = _mean_ev(r)
         table.rows.append([name, r.get("n_train_images"),
                            *thesis_columns("training_size", name, ap, lamr),
-                           r.get("train_seconds")])
+                           _interval_text(ap_interval_of(r)), r.get("train_seconds")])
         sizes.append(int(r.get("n_train_images") or name))
         aps.append(np.nan if ap is None else ap)
         lamrs.append(np.nan if lamr is None else lamr)
@@ -107,18 +134,20 @@ def _training_size_section(rows: dict[str, Any]) -> list[Any]:
            title="AP and LAMR against training size")
     ax.grid(alpha=0.3)
     ax.legend()
-    table.note = _thin_note(rows)
+    table.note = " ".join(n for n in (CI_NOTE, _thin_note(rows)) if n)
     return [table, Figure("AP and LAMR against training size", png_of(fig), "training_size")]
 
 
 def _scene_section(rows: dict[str, Any]) -> list[Any]:
     table = Table("Scene analysis + ACF (thesis 6.3)", ["case / prior", *THESIS_COLS,
-                                                        "train s", "detect s/img"], [])
+                                                        AP_CI_COL, "train s", "detect s/img"],
+                  [])
     figs = []
     for name, r in rows.items():
         ap, lamr = _mean_ev(r)
         table.rows.append([name, *thesis_columns("scene_analysis", name, ap, lamr),
-                           r.get("train_seconds"), r.get("detect_seconds_per_image")])
+                           _interval_text(ap_interval_of(r)), r.get("train_seconds"),
+                           r.get("detect_seconds_per_image")])
     for case in sorted({n.split("/")[0] for n in rows}):
         curves = []
         for prior in PRIORS:
@@ -131,7 +160,8 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
     lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
             "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
             "confidences as channels and windows gated to walls.")
-    table.note = " ".join(n for n in (lead, _thin_note(rows), _views_note(rows)) if n)
+    table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows))
+                          if n)
     return [table, scene_findings(rows), *figs]
 
 
@@ -161,6 +191,13 @@ def _views_note(rows: dict[str, Any]) -> str:
             "part of 'detect s/img'.")
 
 
+#: Column of the 95 % bootstrap interval of a row's AP.
+AP_CI_COL = "AP 95 % interval"
+CI_NOTE = ("'AP 95 % interval': the 2.5 and 97.5 percentiles of the AP over 1000 draws of "
+           "the test images with replacement (workbench.metrics.bootstrap; for several "
+           "classes, of their mean AP). It is the spread the choice of test images causes, "
+           "not the spread of training (another seed or other training scenes).")
+
 #: The issue's targets for the scene-analysis rows: (minimum AP, maximum LAMR).
 SCENE_TARGETS = {"doors-full": (0.99, 0.05), "doors-partial": (0.9, 0.3),
                  "text-sign": (0.95, 0.15)}
@@ -170,10 +207,14 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
     """Plain statements of what the layout knowledge did, computed from the rows.
 
     For each case: the AP change of ``overlay`` (the thesis's method) and ``prior``
-    (ours) over ``raw``, called a gain or a loss only when it exceeds
-    ``tolerance``, and whether the best mode meets the target of
-    :data:`SCENE_TARGETS`. Nothing here is written by hand, so the report cannot
-    claim a gain the run did not show.
+    (ours) over ``raw``, and whether the best mode meets the target of
+    :data:`SCENE_TARGETS`. When both rows keep their ranked matches, the change is
+    a gain or a loss only if its 95 % paired-bootstrap interval over the test images
+    (:func:`workbench.metrics.bootstrap.paired_ap_difference`: both modes on the same
+    draws) excludes 0, and otherwise "not resolved by the test set"; without them,
+    only if it exceeds ``tolerance``. The best mode's AP comes with its own interval,
+    and a missed target says whether it lies inside that interval. Nothing here is
+    written by hand, so the report cannot claim a gain the run did not show.
 
     Examples
     --------
@@ -197,6 +238,16 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
             if ap is None or raw_ap is None:
                 continue
             d = ap - raw_ap
+            ma, mb = _matches(rows[f"{case}/raw"]), _matches(rows[f"{case}/{mode}"])
+            if ma is not None and mb is not None and ma[0].n_images == mb[0].n_images:
+                from workbench.metrics.bootstrap import paired_ap_difference
+
+                lo, hi = paired_ap_difference(ma, mb)
+                verdict = ("gain" if lo > 0 else "loss" if hi < 0
+                           else "not resolved by the test set")
+                words.append(f"{mode} vs raw AP {d:+.3f} (95 % interval {lo:+.3f} to "
+                             f"{hi:+.3f}: {verdict})")
+                continue
             verdict = ("gain" if d > tolerance else "loss" if d < -tolerance
                        else f"no change beyond ±{tolerance:g}")
             words.append(f"{mode} vs raw AP {d:+.3f} ({verdict})")
@@ -205,12 +256,17 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
             best_ap, best = max(scored)
             lamr = ev[best][1]
             target = SCENE_TARGETS.get(case)
+            ci = ap_interval_of(rows[f"{case}/{best}"])
             text = f"best mode {best} AP {best_ap:.3f}" + (
+                f" (95 % interval {ci[0]:.3f}–{ci[1]:.3f})" if ci else "") + (
                 f", LAMR {lamr:.3f}" if lamr is not None else "")
             if target:
                 met = best_ap >= target[0] and lamr is not None and lamr <= target[1]
                 text += (f" — target AP ≥ {target[0]:g}, LAMR ≤ {target[1]:g} "
                          f"{'met' if met else 'not met'}")
+                if not met and ci and best_ap < target[0]:
+                    text += (" (the target AP lies inside the interval)" if ci[1] >= target[0]
+                             else " (the target AP lies above the interval)")
             words.append(text)
         parts.append(f"{case}: " + "; ".join(words))
     return "Findings (computed from the table): " + ". ".join(parts) + "."

@@ -55,6 +55,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -341,6 +342,16 @@ class DetectionEval:
         that fell in ignore regions.
     iou : float
         The matching threshold.
+    image : (K,) int ndarray
+        Index of the image of each ranked detection.
+    gt_per_image : (N,) int ndarray
+        Non-ignore ground-truth boxes of each of the N images.
+    counted : (N,) bool ndarray
+        Whether each image counts in the false positives per image (it labels the class).
+
+    The last three are what resampling the test images needs
+    (:mod:`workbench.metrics.bootstrap`): each ranked detection keeps its rank, and
+    an image drawn twice counts its detections and boxes twice.
     """
 
     label: str
@@ -360,17 +371,34 @@ class DetectionEval:
     tp: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     n_ignored: int = 0
     iou: float = 0.5
+    image: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    gt_per_image: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    counted: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
-    def summary(self) -> dict[str, float | int | str]:
-        """The scalar figures as a JSON-ready dict (NaN -> None)."""
+    def ap_interval(self, *, level: float = 0.95, n_boot: int = 1000,
+                    seed: int = 0) -> tuple[float, float]:
+        """Percentile interval of ``ap_voc`` over draws of the test images
+        (:func:`workbench.metrics.bootstrap.ap_interval`); NaN without ground truth."""
+        from workbench.metrics.bootstrap import RankedMatches, ap_interval
+
+        if self.n_gt == 0 or len(self.gt_per_image) == 0:
+            return float("nan"), float("nan")
+        return ap_interval([RankedMatches.of(self)], n_boot=n_boot, level=level, seed=seed)
+
+    def summary(self) -> dict[str, Any]:
+        """The scalar figures as a JSON-ready dict (NaN -> None), with ``ap_voc_95``:
+        the 95 % bootstrap interval of ``ap_voc`` over the test images."""
         def num(v: float) -> float | None:
             return None if not np.isfinite(v) else round(float(v), 6)
+
+        lo, hi = self.ap_interval()
 
         return {"label": self.label, "ap_voc": num(self.ap_voc), "ap_coco": num(self.ap_coco),
                 "ap_matlab": num(self.ap_matlab), "lamr": num(self.lamr),
                 "lamr_matlab": num(self.lamr_matlab), "n_images": self.n_images,
                 "n_gt": self.n_gt, "n_det": self.n_det, "n_ignored": self.n_ignored,
-                "iou": self.iou}
+                "iou": self.iou,
+                "ap_voc_95": None if not np.isfinite(lo) else [num(lo), num(hi)]}
 
 
 def evaluate_class(predictions: Sequence[Sequence[Box]], ground_truth: Sequence[Sequence[Box]],
@@ -381,25 +409,28 @@ def evaluate_class(predictions: Sequence[Sequence[Box]], ground_truth: Sequence[
     ``extra["unlabelled"]`` (the image does not label the class) is not counted
     in the false positives per image.
     """
-    n_images = sum(not any(b.label == label and b.ignore and b.extra.get("unlabelled")
-                           for b in gts) for gts in ground_truth)
-    status_all, score_all = [], []
-    n_gt = 0
-    for dts, gts in zip(predictions, ground_truth):
+    counted = np.array([not any(b.label == label and b.ignore and b.extra.get("unlabelled")
+                                for b in gts) for gts in ground_truth], bool)
+    n_images = int(counted.sum())
+    status_all, score_all, image_all, gt_per_image = [], [], [], []
+    for k, (dts, gts) in enumerate(zip(predictions, ground_truth)):
         d = [b for b in dts if b.label == label]
         g = [b for b in gts if b.label == label]
         m = match_image(d, g, iou=iou)
-        n_gt += m.n_gt
+        gt_per_image.append(m.n_gt)
         status_all.append(m.status[m.order])
         score_all.append(np.array([d[i].score for i in m.order], float))
+        image_all.append(np.full(len(d), k, int))
+    n_gt = int(sum(gt_per_image))
     status = np.concatenate(status_all) if status_all else np.zeros(0, int)
     scores = np.concatenate(score_all) if score_all else np.zeros(0)
+    image = np.concatenate(image_all) if image_all else np.zeros(0, int)
     rank = np.argsort(-scores, kind="stable")
-    status, scores = status[rank], scores[rank]
+    status, scores, image = status[rank], scores[rank], image[rank]
     n_ignored = int((status == -1).sum())
     keep = status != -1
     tp = status[keep] == 1
-    scores = scores[keep]
+    scores, image = scores[keep], image[keep]
     ctp = np.cumsum(tp)
     cfp = np.cumsum(~tp)
     k = np.arange(1, tp.size + 1)
@@ -418,7 +449,8 @@ def evaluate_class(predictions: Sequence[Sequence[Box]], ground_truth: Sequence[
                          lamr_matlab=lamr_m, precision=precision, recall=recall, fppi=fppi,
                          miss_rate=1.0 - recall, n_images=n_images, n_gt=n_gt,
                          n_det=int(tp.size), scores=scores, tp=tp, n_ignored=n_ignored,
-                         iou=float(iou))
+                         iou=float(iou), image=image,
+                         gt_per_image=np.array(gt_per_image, int).reshape(-1), counted=counted)
 
 
 def evaluate_detections(
