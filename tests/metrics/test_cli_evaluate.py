@@ -37,6 +37,8 @@ def test_evaluate_boxes_prints_all_three_aps_and_lamr_as_json(tmp_path, capsys):
     # ranks: FP (0.95), TP, TP -> precision 0, 1/2, 2/3
     assert abs(door["ap_matlab"] - (0.5 + 2 / 3) / 2) < 1e-6
     assert abs(door["ap_voc"] - 2 / 3) < 1e-6
+    lo, hi = door["ap_voc_95"]  # bootstrap over the two images: the AP of a or b drawn twice
+    assert 0 <= lo <= door["ap_voc"] <= hi <= 1 and hi - lo > 0.1
     assert r["classes"]["sign"]["ap_voc"] == 0.0 and r["classes"]["sign"]["lamr"] == 1.0
     assert (tmp_path / "plots" / "PR_door.png").is_file()
     assert (tmp_path / "plots" / "MR_door.png").is_file()
@@ -46,7 +48,7 @@ def test_evaluate_boxes_table_and_iou_option(tmp_path, capsys):
     g, d = _files(tmp_path)
     rc, out, _ = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--iou", "0.95"],
                       capsys)
-    assert rc == 0 and "AP voc" in out and "door" in out
+    assert rc == 0 and "AP voc" in out and "door" in out and "95 % interval" in out
 
 
 def test_evaluate_boxes_bad_prediction_file_exits_2(tmp_path, capsys):
