@@ -49,7 +49,8 @@ from workbench.metrics.boxes import ap_voc, log_average_miss_rate
 __all__ = ["RankedMatches", "resample_weights", "resampled_metrics", "ap_interval",
            "paired_ap_difference", "N_BOOT", "LEVEL"]
 
-#: Draws of the test images (1000: the percentiles of a 95 % interval to about ±0.005 AP).
+#: Draws of the test images (1000: for a roughly normal spread, the Monte Carlo error of
+#: each percentile of a 95 % interval is about 0.09 of the AP's standard deviation).
 N_BOOT = 1000
 #: Coverage of the percentile intervals.
 LEVEL = 0.95
@@ -158,7 +159,11 @@ def _mean_ap(classes: Sequence[RankedMatches], weights: np.ndarray) -> np.ndarra
     if len(n) != 1:
         raise WorkbenchError(f"the classes were evaluated on different numbers of images: "
                              f"{sorted(n)}")
-    return np.nanmean(np.stack([resampled_metrics(m, weights)[0] for m in classes]), axis=0)
+    ap = np.stack([resampled_metrics(m, weights)[0] for m in classes])
+    seen = np.isfinite(ap)  # a class drawn without ground truth sits that draw out
+    n_seen = seen.sum(axis=0)
+    total = np.where(seen, ap, 0.0).sum(axis=0)
+    return np.where(n_seen > 0, total / np.maximum(n_seen, 1), np.nan)
 
 
 def _percentiles(x: np.ndarray, level: float) -> tuple[float, float]:
