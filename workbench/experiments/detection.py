@@ -17,6 +17,7 @@ import numpy as np
 from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset, ListDataset
 from workbench.errors import WorkbenchError
+from workbench.metrics.bootstrap import RankedMatches
 
 __all__ = ["acf_options", "train_and_evaluate", "evaluate_detector_on", "summarise_eval",
            "relabel", "recover_layouts", "LAYOUT_PRIORS"]
@@ -43,8 +44,6 @@ def summarise_eval(ev: Any) -> dict[str, Any]:
     (:class:`workbench.metrics.bootstrap.RankedMatches`), which the report's
     bootstrap intervals need; a few kB per class and test set.
     """
-    from workbench.metrics.bootstrap import RankedMatches
-
     out: dict[str, Any] = {}
     for key in ("ap_voc", "ap_coco", "ap_matlab", "lamr", "lamr_matlab"):
         v = getattr(ev, key, None)

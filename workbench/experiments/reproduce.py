@@ -31,6 +31,7 @@ from workbench.experiments.report import (
     thesis_columns,
     write_report,
 )
+from workbench.metrics.bootstrap import RankedMatches, ap_interval, paired_ap_difference
 
 __all__ = ["reproduce", "ReproduceResult"]
 
@@ -63,8 +64,6 @@ def _mean_ev(result: dict[str, Any]) -> tuple[float | None, float | None]:
 
 def _matches(result: dict[str, Any]) -> list[Any] | None:
     """The ranked matches of every class of one result, or None if one has none."""
-    from workbench.metrics.bootstrap import RankedMatches
-
     evs = list(result.get("per_class", {}).values())
     if not evs or any("matches" not in e for e in evs):
         return None
@@ -74,8 +73,6 @@ def _matches(result: dict[str, Any]) -> list[Any] | None:
 def ap_interval_of(result: dict[str, Any]) -> tuple[float, float] | None:
     """95 % bootstrap interval of a result's mean AP over its test images, or None
     (no ranked matches, no ground truth)."""
-    from workbench.metrics.bootstrap import ap_interval
-
     m = _matches(result)
     if m is None:
         return None
@@ -240,8 +237,6 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
             d = ap - raw_ap
             ma, mb = _matches(rows[f"{case}/raw"]), _matches(rows[f"{case}/{mode}"])
             if ma is not None and mb is not None and ma[0].n_images == mb[0].n_images:
-                from workbench.metrics.bootstrap import paired_ap_difference
-
                 lo, hi = paired_ap_difference(ma, mb)
                 verdict = ("gain" if lo > 0 else "loss" if hi < 0
                            else "not resolved by the test set")

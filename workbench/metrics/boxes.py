@@ -379,7 +379,7 @@ class DetectionEval:
                     seed: int = 0) -> tuple[float, float]:
         """Percentile interval of ``ap_voc`` over draws of the test images
         (:func:`workbench.metrics.bootstrap.ap_interval`); NaN without ground truth."""
-        from workbench.metrics.bootstrap import RankedMatches, ap_interval
+        from workbench.metrics.bootstrap import RankedMatches, ap_interval  # imports this module
 
         if self.n_gt == 0 or len(self.gt_per_image) == 0:
             return float("nan"), float("nan")
