@@ -79,6 +79,31 @@ def test_plates_signs_crop_gives_square_crops_around_the_target():
     assert any(b.label == t["label"] for b in s.annotation.boxes)
 
 
+def _aimed_labels(aim: str, n: int = 24) -> list[str]:
+    ds = load("plates-signs", n=n, seed=3, width=64, height=48, aim=aim)
+    return [ds.annotation(i).extra["target"]["label"] for i in range(n)]
+
+
+def test_plates_signs_aim_chooses_the_class_the_camera_is_aimed_at():
+    any_, balanced = _aimed_labels("any"), _aimed_labels("balanced")
+    signs, texts = _aimed_labels("sign"), _aimed_labels("text")
+    assert set(texts) == {"text"}
+    # a plan without a sign falls back to a plate; the others are all aimed at a sign
+    assert signs.count("sign") > len(signs) / 2
+    assert any_.count("sign") < balanced.count("sign") < signs.count("sign")
+    # each scene aimed at a sign under `any` has a sign, so `sign` aims at one there too
+    assert all(s == "sign" for a, s in zip(any_, signs, strict=True) if a == "sign")
+
+
+def test_plates_signs_default_aim_is_any_and_keeps_the_scenes():
+    a = load("plates-signs", n=2, seed=3, width=64, height=48)
+    b = load("plates-signs", n=2, seed=3, width=64, height=48, aim="any")
+    assert a.name == b.name and "aim" not in a.name
+    assert a.annotation(1).boxes == b.annotation(1).boxes
+    c = load("plates-signs", n=2, seed=3, width=64, height=48, aim="balanced")
+    assert c.name.endswith("&aim=balanced")
+
+
 def test_corridor_frames_of_a_sequence_walk_along_one_corridor():
     ds = load("corridor", n=6, seed=0, frames_per_sequence=3, step_m=0.5, **SMALL)
     cams = [ds.annotation(i).extra["camera"]["position"] for i in range(6)]
@@ -101,6 +126,7 @@ def test_string_options_from_spec_strings_are_converted():
     (dict(preset="doors", visiblity="full"), "did you mean 'visibility'"),
     (dict(preset="doors", visibility="most"), "visibility must be one of"),
     (dict(preset="plates-signs", crop=500), "crop must be 0"),
+    (dict(preset="plates-signs", aim="signs"), "aim must be one of .* did you mean 'sign'"),
     (dict(preset="rooms", max_clutter="many"), "must be a int"),
     (dict(preset="rooms", seed=-1), "seed"),
     (dict(preset="rooms", realism="photo"), "realism"),

@@ -20,7 +20,12 @@ Presets (:data:`PRESETS`):
     Text plates and signs in corridors, the camera aimed at one of them; with
     ``crop=250`` each sample is a 250 x 250 crop around the aimed object (like the
     thesis's text and sign images), rendered exactly by shifting the principal point
-    (``crop=0``: the whole frame).
+    (``crop=0``: the whole frame). ``aim`` chooses what the camera is aimed at:
+    ``any`` (the default) one of the plan's plates and signs, each equally likely,
+    so that signs, fewer than plates on most walls, are aimed at in about one scene
+    in five; ``balanced`` a sign or a plate with equal chance, then one of them (a
+    training collection that gives both classes as many scenes); ``text`` or
+    ``sign`` only that class (the other when the plan has none).
 
 Classes: ``door``, ``text`` (plates), ``sign``. Every sample ``i`` depends only on
 ``(seed, i)`` (and the options), not on ``n``. ``ds.annotation(i)`` computes the
@@ -71,10 +76,11 @@ PRESET_OPTIONS: dict[str, dict[str, Any]] = {
     "corridor": {"frames_per_sequence": 10, "step_m": 0.3, "hfov_deg": 60.0},
     "rooms": {"max_clutter": 5},
     "doors": {"visibility": "any"},
-    "plates-signs": {"crop": 0},
+    "plates-signs": {"crop": 0, "aim": "any"},
 }
 _COMMON = {"realism": "full"}
 _VISIBILITY = ("full", "partial", "any")
+_AIMS = ("any", "balanced", "text", "sign")
 _TRIES = 25
 _OCCLUDER_PROB = 0.4
 
@@ -159,6 +165,10 @@ class SynthDataset(Dataset):
                 width, height):
             raise WorkbenchError(f"option crop must be 0 (whole frame) or between 16 and "
                                  f"{min(width, height)} pixels, got {opts['crop']}")
+        if preset == "plates-signs" and opts["aim"] not in _AIMS:
+            aim = opts["aim"]
+            raise WorkbenchError(f"option aim must be one of {_AIMS}, got "
+                                 f"{aim!r}{_suggest(aim, _AIMS)}")
         if preset == "corridor" and (opts["frames_per_sequence"] < 1 or opts["step_m"] < 0):
             raise WorkbenchError("options frames_per_sequence must be >= 1 and step_m >= 0")
         self.preset, self.n, self.seed = preset, int(n), int(seed)
@@ -425,8 +435,9 @@ class SynthDataset(Dataset):
         seeds = rng.integers(2**63, size=2)
         renderer = Renderer(plan, rng=int(seeds[0]), options=self._render_opts)
         best = None
+        aim = self.options.get("aim", "any")
         for _try in range(_TRIES):
-            t = aim_at if aim_at is not None else targets[int(rng.integers(len(targets)))]
+            t = aim_at if aim_at is not None else _pick_target(plan, targets, aim, rng)
             cam = _aim(plan, t, rng, self.width, self.height, kind,
                        partial=partial and aim_at is None)
             if cam is None:
@@ -468,6 +479,22 @@ class SynthDataset(Dataset):
 
     def _scene_plates_signs(self, i: int) -> _Scene:
         return self._aimed(i, "plate-sign", _want_full)
+
+
+def _pick_target(plan: FloorPlan, targets: list, aim: str, rng: np.random.Generator):
+    """One of ``targets`` for the camera to aim at (see the ``aim`` option).
+
+    ``any`` draws uniformly from all targets (one draw, as the preset always did, so
+    its scenes do not change); ``balanced`` first draws the class, plates or signs
+    with equal chance, then one object of it; ``text`` / ``sign`` draw from that
+    class. A class the plan does not have falls back to all targets.
+    """
+    if aim == "any" or not plan.signs or not plan.plates:
+        return targets[int(rng.integers(len(targets)))]
+    if aim == "balanced":
+        aim = "sign" if rng.random() < 0.5 else "text"
+    pool = plan.signs if aim == "sign" else plan.plates
+    return pool[int(rng.integers(len(pool)))]
 
 
 def _want_full(box) -> bool:
