@@ -49,6 +49,19 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     assert rep["n_images"] == 8 and door["n_boxes"] > 0
     assert 0 <= door["ap_voc"] <= 1 and set(door) >= {"ap_coco", "ap_matlab", "lamr"}
 
+    # a detector against itself: the same AP and a zero difference on every draw
+    capsys.readouterr()
+    assert main(["evaluate-detector", "--model", str(model) + ".npz", "--against",
+                 str(model) + ".npz", "--data", f"coco:{coco_dir / 'test' / 'annotations.json'}",
+                 "--json"]) == 0
+    cmp = json.loads(capsys.readouterr().out)["against"]["classes"]
+    assert cmp["door"]["ap_a"] == cmp["door"]["ap_b"] == pytest.approx(door["ap_voc"])
+    assert cmp["door"]["difference_95"] == [0.0, 0.0]
+    assert main(["evaluate-detector", "--model", str(model) + ".npz", "--against",
+                 str(tmp_path / "none.npz"), "--data",
+                 f"coco:{coco_dir / 'test' / 'annotations.json'}"]) == 2
+    assert "none.npz" in capsys.readouterr().err
+
 
 @pytest.mark.parametrize("flag, value, message", [
     ("--stages", "9", "--stages must be in 1..4"),

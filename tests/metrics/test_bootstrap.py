@@ -13,9 +13,11 @@ from workbench.metrics import evaluate_class
 from workbench.metrics.bootstrap import (
     RankedMatches,
     ap_interval,
+    compare_evaluations,
     paired_ap_difference,
     resample_weights,
     resampled_metrics,
+    verdict,
 )
 
 
@@ -151,3 +153,34 @@ def test_mismatched_image_counts_are_refused():
         resampled_metrics(a, np.ones((1, 2), int))
     with pytest.raises(WorkbenchError, match="needs >= 1 image"):
         resample_weights(0)
+
+
+def test_compare_evaluations_per_class_and_mean_with_verdicts():
+    rng = np.random.default_rng(7)
+    dts, gts = _scene(rng, 120)
+    ev = evaluate_class(dts, gts, "door")
+    # the same detections with every clutter box dropped: a resolved gain
+    clean = [[b for b in d if b.h != 60 or b.w != 30] for d in dts]
+    better = evaluate_class(clean, gts, "door")
+    out = compare_evaluations({"door": ev, "sign": ev}, {"door": better})
+    assert set(out) == {"door", "mean"}  # sign is in one evaluation only
+    d = out["door"]
+    assert d["ap_a"] == pytest.approx(ev.ap_voc) and d["ap_b"] == pytest.approx(better.ap_voc)
+    assert d["difference"] == pytest.approx(better.ap_voc - ev.ap_voc) and d["verdict"] == "gain"
+    lo, hi = d["difference_95"]
+    assert 0 < lo <= d["difference"] <= hi
+    assert out["mean"]["difference_95"] == pytest.approx([lo, hi])  # one class: the same draws
+    same = compare_evaluations({"door": ev}, {"door": ev})["door"]
+    assert same["difference_95"] == [0.0, 0.0] and same["verdict"] == "not resolved by the test set"
+    assert verdict(-0.2, -0.01) == "loss"
+
+
+def test_compare_evaluations_needs_a_shared_class_on_the_same_images():
+    rng = np.random.default_rng(8)
+    dts, gts = _scene(rng, 20)
+    ev = evaluate_class(dts, gts, "door")
+    with pytest.raises(WorkbenchError, match="no class with ground truth in both"):
+        compare_evaluations({"door": ev}, {"sign": ev})
+    dts2, gts2 = _scene(rng, 25)
+    with pytest.raises(WorkbenchError, match="same images"):
+        compare_evaluations({"door": ev}, {"door": evaluate_class(dts2, gts2, "door")})

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from workbench.annotation import Annotation, Box
 from workbench.datasets.coco import write_coco, write_detections
 
@@ -65,3 +67,31 @@ def test_evaluate_boxes_unknown_class_suggests(tmp_path, capsys):
     rc, _, err = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--classes", "dor"],
                       capsys)
     assert rc == 2 and "did you mean 'door'" in err
+
+
+def test_evaluate_boxes_against_a_second_detector_gives_the_paired_difference(tmp_path,
+                                                                              capsys):
+    g, d = _files(tmp_path)
+    # the second detector lacks the false positive that outranks both doors
+    better = [[Box(0, 0, 10, 10, "door", score=0.9)], [Box(1, 0, 10, 10, "door", score=0.5)]]
+    d2 = write_detections(better, tmp_path / "det2.json", ground_truth=g)
+    rc, out, _ = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--against",
+                       str(d2), "--json"], capsys)
+    cmp = json.loads(out)["against"]
+    door = cmp["classes"]["door"]
+    assert rc == 0 and cmp["a"] == str(d) and cmp["b"] == str(d2)
+    assert door["ap_a"] == pytest.approx(2 / 3) and door["ap_b"] == pytest.approx(1.0)
+    assert door["difference"] == pytest.approx(1 / 3)
+    lo, hi = door["difference_95"]  # two images: the false positive's image drawn 0-2 times
+    assert 0 <= lo <= 1 / 3 <= hi and hi > 0
+    assert "sign" in cmp["classes"] and "mean" in cmp["classes"]
+    rc, out, _ = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--against",
+                       str(d2)], capsys)
+    assert rc == 0 and "B - A" in out and "verdict" in out
+
+
+def test_evaluate_boxes_against_a_bad_file_names_it(tmp_path, capsys):
+    g, d = _files(tmp_path)
+    rc, _, err = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--against",
+                       str(tmp_path / "missing.json")], capsys)
+    assert rc == 2 and "missing.json" in err and "Traceback" not in err

@@ -134,6 +134,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default: every class; docs/acf.md, 'Twelfth session')")
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
+    e.add_argument("--against", default=None, metavar="MODEL",
+                   help="also evaluate this detector (same detection options) on the same "
+                        "images and give each class's AP difference with its paired "
+                        "bootstrap interval: whether the test set resolves it "
+                        "(docs/metrics.md)")
     e.add_argument("--json", action="store_true", help="print JSON")
     e.set_defaults(func=run_evaluate)
 
@@ -315,16 +320,29 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf import load_detector
     from workbench.acf.evaluate import evaluate_detector
 
-    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
-                        args.wall_views, args.wall_view_classes)
+    def cascade(d):
+        return _with_cascade(d, args.casc_thr, args.casc_margin, args.wall_views,
+                             args.wall_view_classes)
+
+    det = cascade(load_detector(args.model))
+    other = cascade(load_detector(args.against)) if args.against else None
     data = _load_data(args.data)
     res = evaluate_detector(det, data, iou=args.iou)
+    comparison = None
+    if other is not None:
+        from workbench.cli._compare import compare
+
+        comparison = compare(res, evaluate_detector(other, data, iou=args.iou),
+                             args.model or "default", args.against)
     n_boxes = {c: sum(1 for a in data.annotations() for b in a.boxes if b.label == c)
                for c in det.classes}
     rows = {c: {**e.summary(), "n_boxes": n_boxes.get(c, 0)} for c, e in res.items()}
     if args.json:
-        print(json.dumps({"model": args.model or "default", "data": args.data,
-                          "n_images": len(data), "classes": rows}, indent=1))
+        doc = {"model": args.model or "default", "data": args.data, "n_images": len(data),
+               "classes": rows}
+        if comparison is not None:
+            doc["against"] = comparison
+        print(json.dumps(doc, indent=1))
     else:
         print(f"{len(data)} images, IoU {args.iou}")
         print(f"{'class':10s} {'boxes':>6s} {'AP voc':>7s} {'95 % interval':>13s} "
@@ -336,4 +354,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
             ci = "n/a" if ci is None else f"{ci[0]:.3f}-{ci[1]:.3f}"
             print(f"{c:10s} {r['n_boxes']:6d} {f(r['ap_voc'])} {ci:>13s} {f(r['ap_coco'])} "
                   f"{f(r['ap_matlab'])} {f(r['lamr'])}")
+        if comparison is not None:
+            from workbench.cli._compare import print_comparison
+
+            print_comparison(comparison)
     return 0

@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated classes to evaluate (default: all)")
     p.add_argument("--plots", default=None, metavar="DIR",
                    help="also write PR_CLASS.png and MR_CLASS.png plots here")
+    p.add_argument("--against", default=None, metavar="PRED2.json",
+                   help="detections of a second detector on the same images: each class's "
+                        "AP difference with its paired bootstrap interval (docs/metrics.md)")
     p.add_argument("--json", action="store_true", help="print JSON (default: a table)")
     p.set_defaults(func=run)
 
@@ -68,6 +71,12 @@ def run(args: argparse.Namespace) -> int:
             plot_miss_rate(e, path=out / f"MR_{safe}.png")
     result = {"iou": args.iou, "n_images": len(gt_boxes),
               "classes": {c: e.summary() for c, e in evals.items()}}
+    if args.against:
+        from workbench.cli._compare import compare
+
+        other = evaluate_detections(load_detections(args.against, ground_truth=gt_ds),
+                                    gt_boxes, iou=args.iou, classes=classes)
+        result["against"] = compare(evals, other, args.pred, args.against)
     if args.json:
         print(json.dumps(result, indent=1))
         return 0
@@ -82,4 +91,8 @@ def run(args: argparse.Namespace) -> int:
         ci = "n/a" if ci is None else f"{ci[0]:.3f}-{ci[1]:.3f}"
         print(f"{c:<20} {f(s['ap_voc'])} {ci:>13} {f(s['ap_coco']):>7} {f(s['ap_matlab'])} "
               f"{f(s['lamr'])} {f(s['lamr_matlab'])} {s['n_gt']:>5} {s['n_det']:>6}")
+    if "against" in result:
+        from workbench.cli._compare import print_comparison
+
+        print_comparison(result["against"])
     return 0

@@ -31,7 +31,12 @@ from workbench.experiments.report import (
     thesis_columns,
     write_report,
 )
-from workbench.metrics.bootstrap import RankedMatches, ap_interval, paired_ap_difference
+from workbench.metrics.bootstrap import (
+    RankedMatches,
+    ap_interval,
+    paired_ap_difference,
+    verdict,
+)
 
 __all__ = ["reproduce", "ReproduceResult"]
 
@@ -238,14 +243,12 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
             ma, mb = _matches(rows[f"{case}/raw"]), _matches(rows[f"{case}/{mode}"])
             if ma is not None and mb is not None and ma[0].n_images == mb[0].n_images:
                 lo, hi = paired_ap_difference(ma, mb)
-                verdict = ("gain" if lo > 0 else "loss" if hi < 0
-                           else "not resolved by the test set")
                 words.append(f"{mode} vs raw AP {d:+.3f} (95 % interval {lo:+.3f} to "
-                             f"{hi:+.3f}: {verdict})")
+                             f"{hi:+.3f}: {verdict(lo, hi)})")
                 continue
-            verdict = ("gain" if d > tolerance else "loss" if d < -tolerance
-                       else f"no change beyond ±{tolerance:g}")
-            words.append(f"{mode} vs raw AP {d:+.3f} ({verdict})")
+            said = ("gain" if d > tolerance else "loss" if d < -tolerance
+                    else f"no change beyond ±{tolerance:g}")
+            words.append(f"{mode} vs raw AP {d:+.3f} ({said})")
         scored = [(ap, p) for p, (ap, _) in ev.items() if ap is not None]
         if scored:
             best_ap, best = max(scored)

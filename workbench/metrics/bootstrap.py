@@ -37,7 +37,7 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,7 +47,7 @@ from workbench.errors import WorkbenchError
 from workbench.metrics.boxes import ap_voc, log_average_miss_rate
 
 __all__ = ["RankedMatches", "resample_weights", "resampled_metrics", "ap_interval",
-           "paired_ap_difference", "N_BOOT", "LEVEL"]
+           "paired_ap_difference", "verdict", "compare_evaluations", "N_BOOT", "LEVEL"]
 
 #: Draws of the test images (1000: for a roughly normal spread, the Monte Carlo error of
 #: each percentile of a 95 % interval is about 0.09 of the AP's standard deviation).
@@ -199,3 +199,59 @@ def paired_ap_difference(a: Sequence[RankedMatches], b: Sequence[RankedMatches],
                              f"{a[0].n_images if a else 0} and {b[0].n_images if b else 0} images")
     w = resample_weights(a[0].n_images, n_boot, seed=seed)
     return _percentiles(_mean_ap(b, w) - _mean_ap(a, w), level)
+
+
+def verdict(lo: float, hi: float) -> str:
+    """What a paired interval of ``b - a`` says: ``gain`` (it lies above 0), ``loss``
+    (below 0) or ``not resolved by the test set`` (it holds 0)."""
+    return "gain" if lo > 0 else "loss" if hi < 0 else "not resolved by the test set"
+
+
+def compare_evaluations(a: Mapping[str, Any], b: Mapping[str, Any], *, n_boot: int = N_BOOT,
+                        level: float = LEVEL, seed: int = 0) -> dict[str, dict[str, Any]]:
+    """Two detectors' per-class evaluations on the same test images, compared pairwise.
+
+    ``a`` and ``b`` map class names to :class:`workbench.metrics.DetectionEval` (as
+    :func:`workbench.metrics.evaluate_detections` and
+    :func:`workbench.acf.evaluate.evaluate_detector` return them). Every class that
+    both evaluated and that has ground truth gets ``ap_a``, ``ap_b``, ``difference``
+    (``ap_b - ap_a``), its paired interval ``difference_95`` and the
+    :func:`verdict`; the key ``"mean"`` holds the same for the mean AP over those
+    classes (all drawn together, as :func:`paired_ap_difference` does).
+
+    Raises
+    ------
+    WorkbenchError
+        When no class is in both with ground truth, or the two were evaluated on
+        different numbers of images.
+
+    Examples
+    --------
+    >>> from workbench.annotation import Box
+    >>> from workbench.metrics import evaluate_class
+    >>> gt = [[Box(0, 0, 10, 10, "door")] for _ in range(30)]
+    >>> good = [[Box(0, 0, 10, 10, "door", score=1.0)] for _ in range(30)]
+    >>> bad = [[Box(40, 40, 9, 9, "door", score=2.0), *g] for g in good[:15]] + good[15:]
+    >>> # 15 false positives above every door: AP 30 / 45
+    >>> out = compare_evaluations({"door": evaluate_class(bad, gt, "door")},
+    ...                           {"door": evaluate_class(good, gt, "door")})
+    >>> round(out["door"]["difference"], 3), out["door"]["verdict"]
+    (0.333, 'gain')
+    """
+    classes = [c for c in a if c in b and a[c].n_gt > 0 and b[c].n_gt > 0]
+    if not classes:
+        raise WorkbenchError(f"no class with ground truth in both evaluations (first: "
+                             f"{sorted(a)}, second: {sorted(b)})")
+    ma = {c: RankedMatches.of(a[c]) for c in classes}
+    mb = {c: RankedMatches.of(b[c]) for c in classes}
+
+    def row(names: list[str], ap_a: float, ap_b: float) -> dict[str, Any]:
+        lo, hi = paired_ap_difference([ma[c] for c in names], [mb[c] for c in names],
+                                      n_boot=n_boot, level=level, seed=seed)
+        return {"ap_a": ap_a, "ap_b": ap_b, "difference": ap_b - ap_a,
+                "difference_95": [lo, hi], "verdict": verdict(lo, hi)}
+
+    out = {c: row([c], float(a[c].ap_voc), float(b[c].ap_voc)) for c in classes}
+    out["mean"] = row(classes, float(np.mean([a[c].ap_voc for c in classes])),
+                      float(np.mean([b[c].ap_voc for c in classes])))
+    return out
