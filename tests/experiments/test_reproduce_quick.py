@@ -62,6 +62,21 @@ def test_the_scene_table_says_which_rows_scan_the_wall_views():
     assert _views_note({"text-sign/raw": {}}) == ""
 
 
+def test_the_scene_table_says_which_rows_train_on_balanced_plate_and_sign_scenes():
+    from workbench.experiments.chapter6 import ReproduceOptions, build_tasks
+    from workbench.experiments.reproduce import _aim_note
+
+    tasks = dict(build_tasks(ReproduceOptions(experiments=("scene_analysis",)))["scene_analysis"])
+    ts = tasks["text-sign/prior"].config
+    assert ts["train"].endswith("&aim=balanced") and "aim" not in ts["test"]
+    assert "aim" not in tasks["doors-full/raw"].config["train"]
+    rows = {n: {"train": t.config["train"]} for n, t in tasks.items()}
+    rows["x"] = "an error"
+    note = _aim_note(rows)
+    assert note.startswith("Rows text-sign/raw, text-sign/overlay, text-sign/prior train on")
+    assert "doors" not in note and _aim_note({"doors-full/raw": {}}) == ""
+
+
 def _result(dts, gts):
     from workbench.experiments.detection import summarise_eval
     from workbench.metrics import evaluate_detections

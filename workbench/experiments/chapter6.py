@@ -50,6 +50,15 @@ DOOR_ACF: dict[str, Any] = {"thin_stretch": 3.0}
 #: views; ``--acf '{"wall_views": false}'`` turns them off. Not for doors (a loss on
 #: rendered doors) nor real data (no change on the exit signs).
 TEXT_SIGN_ACF: dict[str, Any] = {"wall_views": True, "wall_view_classes": ["text", "sign"]}
+#: Preset options of the text + sign experiment's *training* scenes: the camera aimed at a
+#: sign or a plate with equal chance (``aim=balanced``), where the preset's default aims
+#: at one of the plan's objects, each equally likely, so at a sign in one scene in five
+#: (125 sign boxes against 467 plates in 500 scenes). The test scenes stay the preset's
+#: default. Measured on 450 fresh scenes (seeds 5000-7000) with three training seeds,
+#: ``prior`` mode: mean AP 0.911 -> 0.920, higher in 8 of the 9 pairs, and the training
+#: seeds' spread on a draw at most 0.015 instead of 0.043 (docs/acf.md, "Eighteenth
+#: session").
+TEXT_SIGN_TRAIN: dict[str, Any] = {"aim": "balanced"}
 
 
 @dataclass(frozen=True)
@@ -164,8 +173,9 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
             "text-sign": ("plates-signs", s["text_sign"], ["text", "sign"], {},
                           {**TEXT_SIGN_ACF, **acf}),
         }
+        train_extra = {"text-sign": TEXT_SIGN_TRAIN}
         for case, (preset, (ntr, nte), classes, extra, case_acf) in cases.items():
-            train = _synth(preset, ntr, seed, o, **extra)
+            train = _synth(preset, ntr, seed, o, **extra, **train_extra.get(case, {}))
             test = _synth(preset, nte, test_seed, o, **extra)
             for prior in PRIORS:
                 rows.append((f"{case}/{prior}", Task(

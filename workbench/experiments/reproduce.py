@@ -162,8 +162,8 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
     lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
             "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
             "confidences as channels and windows gated to walls.")
-    table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows))
-                          if n)
+    table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows),
+                                      _aim_note(rows)) if n)
     return [table, scene_findings(rows), *figs]
 
 
@@ -191,6 +191,18 @@ def _views_note(rows: dict[str, Any]) -> str:
             "recovered layout warped to a fronto-parallel view by its vanishing directions, "
             "the boxes mapped back and pooled with the image's (AcfOptions.wall_views); "
             "part of 'detect s/img'.")
+
+
+def _aim_note(rows: dict[str, Any]) -> str:
+    """Which rows train on plate and sign scenes aimed at both classes equally often."""
+    balanced = [n for n, r in rows.items()
+                if isinstance(r, dict) and "aim=balanced" in str(r.get("train", ""))]
+    if not balanced:
+        return ""
+    return (f"Rows {', '.join(balanced)} train on scenes whose camera is aimed at a sign or a "
+            "plate with equal chance (synthetic option aim=balanced; by default a sign is "
+            "aimed at in about one scene in five); their test scenes are the preset's "
+            "default.")
 
 
 #: Column of the 95 % bootstrap interval of a row's AP.
