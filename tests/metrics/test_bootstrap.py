@@ -184,3 +184,19 @@ def test_compare_evaluations_needs_a_shared_class_on_the_same_images():
     dts2, gts2 = _scene(rng, 25)
     with pytest.raises(WorkbenchError, match="same images"):
         compare_evaluations({"door": ev}, {"door": evaluate_class(dts2, gts2, "door")})
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000))
+def test_comparing_b_with_a_negates_the_difference_of_a_with_b(seed):
+    rng = np.random.default_rng(seed)
+    dts, gts = _scene(rng, int(rng.integers(3, 30)))
+    if not any(not b.ignore for g in gts for b in g):
+        return
+    other = [[Box(*b.xywh, b.label, score=float(rng.uniform(0, 1))) for b in d] for d in dts]
+    a = {"door": evaluate_class(dts, gts, "door")}
+    b = {"door": evaluate_class(other, gts, "door")}
+    ab, ba = compare_evaluations(a, b, n_boot=200), compare_evaluations(b, a, n_boot=200)
+    assert ab["door"]["difference"] == pytest.approx(-ba["door"]["difference"])
+    lo, hi = ab["door"]["difference_95"]
+    assert ba["door"]["difference_95"] == pytest.approx([-hi, -lo], abs=1e-12)
