@@ -163,14 +163,14 @@ def test_compare_evaluations_per_class_and_mean_with_verdicts():
     clean = [[b for b in d if b.h != 60 or b.w != 30] for d in dts]
     better = evaluate_class(clean, gts, "door")
     out = compare_evaluations({"door": ev, "sign": ev}, {"door": better})
-    assert set(out) == {"door", "mean"}  # sign is in one evaluation only
-    d = out["door"]
+    assert set(out["classes"]) == {"door"}  # sign is in one evaluation only
+    d = out["classes"]["door"]
     assert d["ap_a"] == pytest.approx(ev.ap_voc) and d["ap_b"] == pytest.approx(better.ap_voc)
     assert d["difference"] == pytest.approx(better.ap_voc - ev.ap_voc) and d["verdict"] == "gain"
     lo, hi = d["difference_95"]
     assert 0 < lo <= d["difference"] <= hi
     assert out["mean"]["difference_95"] == pytest.approx([lo, hi])  # one class: the same draws
-    same = compare_evaluations({"door": ev}, {"door": ev})["door"]
+    same = compare_evaluations({"door": ev}, {"door": ev})["classes"]["door"]
     assert same["difference_95"] == [0.0, 0.0] and same["verdict"] == "not resolved by the test set"
     assert verdict(-0.2, -0.01) == "loss"
 
@@ -197,6 +197,7 @@ def test_comparing_b_with_a_negates_the_difference_of_a_with_b(seed):
     a = {"door": evaluate_class(dts, gts, "door")}
     b = {"door": evaluate_class(other, gts, "door")}
     ab, ba = compare_evaluations(a, b, n_boot=200), compare_evaluations(b, a, n_boot=200)
-    assert ab["door"]["difference"] == pytest.approx(-ba["door"]["difference"])
-    lo, hi = ab["door"]["difference_95"]
-    assert ba["door"]["difference_95"] == pytest.approx([-hi, -lo], abs=1e-12)
+    ab, ba = ab["classes"]["door"], ba["classes"]["door"]
+    assert ab["difference"] == pytest.approx(-ba["difference"])
+    lo, hi = ab["difference_95"]
+    assert ba["difference_95"] == pytest.approx([-hi, -lo], abs=1e-12)

@@ -84,10 +84,10 @@ def test_evaluate_boxes_against_a_second_detector_gives_the_paired_difference(tm
     assert door["difference"] == pytest.approx(1 / 3)
     lo, hi = door["difference_95"]  # two images: the false positive's image drawn 0-2 times
     assert 0 <= lo <= 1 / 3 <= hi and hi > 0
-    assert "sign" in cmp["classes"] and "mean" in cmp["classes"]
+    assert "sign" in cmp["classes"] and set(cmp["mean"]) >= {"difference_95", "verdict"}
     rc, out, _ = _run(["evaluate-boxes", "--pred", str(d), "--gt", str(g), "--against",
                        str(d2)], capsys)
-    assert rc == 0 and "B - A" in out and "verdict" in out
+    assert rc == 0 and "B - A" in out and "verdict" in out and "(mean)" in out
 
 
 def test_evaluate_boxes_against_a_bad_file_names_it(tmp_path, capsys):

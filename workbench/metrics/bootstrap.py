@@ -208,15 +208,15 @@ def verdict(lo: float, hi: float) -> str:
 
 
 def compare_evaluations(a: Mapping[str, Any], b: Mapping[str, Any], *, n_boot: int = N_BOOT,
-                        level: float = LEVEL, seed: int = 0) -> dict[str, dict[str, Any]]:
+                        level: float = LEVEL, seed: int = 0) -> dict[str, Any]:
     """Two detectors' per-class evaluations on the same test images, compared pairwise.
 
     ``a`` and ``b`` map class names to :class:`workbench.metrics.DetectionEval` (as
     :func:`workbench.metrics.evaluate_detections` and
     :func:`workbench.acf.evaluate.evaluate_detector` return them). Every class that
-    both evaluated and that has ground truth gets ``ap_a``, ``ap_b``, ``difference``
-    (``ap_b - ap_a``), its paired interval ``difference_95`` and the
-    :func:`verdict`; the key ``"mean"`` holds the same for the mean AP over those
+    both evaluated and that has ground truth gets, under ``"classes"``, ``ap_a``,
+    ``ap_b``, ``difference`` (``ap_b - ap_a``), its paired interval ``difference_95``
+    and the :func:`verdict`; ``"mean"`` holds the same for the mean AP over those
     classes (all drawn together, as :func:`paired_ap_difference` does).
 
     Raises
@@ -235,7 +235,8 @@ def compare_evaluations(a: Mapping[str, Any], b: Mapping[str, Any], *, n_boot: i
     >>> # 15 false positives above every door: AP 30 / 45
     >>> out = compare_evaluations({"door": evaluate_class(bad, gt, "door")},
     ...                           {"door": evaluate_class(good, gt, "door")})
-    >>> round(out["door"]["difference"], 3), out["door"]["verdict"]
+    >>> door = out["classes"]["door"]
+    >>> round(door["difference"], 3), door["verdict"]
     (0.333, 'gain')
     """
     classes = [c for c in a if c in b and a[c].n_gt > 0 and b[c].n_gt > 0]
@@ -251,7 +252,6 @@ def compare_evaluations(a: Mapping[str, Any], b: Mapping[str, Any], *, n_boot: i
         return {"ap_a": ap_a, "ap_b": ap_b, "difference": ap_b - ap_a,
                 "difference_95": [lo, hi], "verdict": verdict(lo, hi)}
 
-    out = {c: row([c], float(a[c].ap_voc), float(b[c].ap_voc)) for c in classes}
-    out["mean"] = row(classes, float(np.mean([a[c].ap_voc for c in classes])),
-                      float(np.mean([b[c].ap_voc for c in classes])))
-    return out
+    return {"classes": {c: row([c], float(a[c].ap_voc), float(b[c].ap_voc)) for c in classes},
+            "mean": row(classes, float(np.mean([a[c].ap_voc for c in classes])),
+                        float(np.mean([b[c].ap_voc for c in classes])))}
