@@ -26,7 +26,7 @@ def compare(a: dict[str, Any], b: dict[str, Any], name_a: str, name_b: str
 def print_comparison(comparison: dict[str, Any]) -> None:
     """The comparison as a table: each class, then the mean over them."""
     print(f"\nB = {comparison['b']} against A = {comparison['a']}: AP (VOC) B - A, "
-          f"{comparison['level']:.0%} interval of the paired bootstrap over the images "
+          f"{comparison['level'] * 100:g} % interval of the paired bootstrap over the images "
           f"({comparison['draws']} draws, both on the same draws)")
     print(f"{'class':<20} {'AP A':>6} {'AP B':>6} {'B - A':>7} {'interval':>17}  verdict")
     rows = {**comparison["classes"], "(mean)": comparison["mean"]}
