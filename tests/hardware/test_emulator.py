@@ -21,11 +21,17 @@ from sim2d.hardware.protocol import StatusError
 
 PH = PacketHandler(2.0)
 
+#: Added to every status packet's timeout. The emulator answers from a Python thread, which
+#: a loaded CI machine (two test workers and more on two cores) can hold off for longer than
+#: the SDK's 34 ms: with 60 ms a write after the watchdog test's silence timed out once at a
+#: load of 6. Only the three pings that expect no answer wait the margin out.
+MARGIN_MS = 250.0
+
 
 @pytest.fixture
 def motors():
     with Emulator.motors() as emu:
-        port = TimeoutPort(emu.port_name, 60.0)
+        port = TimeoutPort(emu.port_name, MARGIN_MS)
         assert port.openPort()
         yield emu, port
         port.closePort()
@@ -34,7 +40,7 @@ def motors():
 @pytest.fixture
 def opencr():
     with Emulator.opencr() as emu:
-        port = TimeoutPort(emu.port_name, 60.0)
+        port = TimeoutPort(emu.port_name, MARGIN_MS)
         assert port.openPort()
         yield emu, port
         port.closePort()
@@ -154,7 +160,7 @@ def test_silenced_device_stops_answering_until_resumed(motors):
 
 def test_wrong_model_number_is_reported():
     with Emulator.motors(model_number=1020) as emu:
-        port = TimeoutPort(emu.port_name, 60.0)
+        port = TimeoutPort(emu.port_name, MARGIN_MS)
         port.openPort()
         assert PH.ping(port, 1)[0] == 1020
         port.closePort()
