@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from workbench.acf.detect import Detector
+from workbench.acf.prior import annotated_layout
 from workbench.annotation import Annotation, Box
 from workbench.datasets.base import Dataset
 from workbench.errors import WorkbenchError
@@ -98,7 +99,7 @@ def detect_dataset(detector: Detector, dataset: Dataset, *, use_layout: bool | N
         it = tqdm(it, desc="detect", leave=False)
     for i in it:
         ann = dataset.annotation(i)
-        layout = ann.layout if (use_layout and detector.prior != "raw") else None
+        layout = annotated_layout(ann) if (use_layout and detector.prior != "raw") else None
         out.append(detector.detect(dataset.image(i), layout=layout))
     return out
 

@@ -39,6 +39,7 @@ __all__ = [
     "N_LINE_CHANNELS",
     "FACE_COLOURS",
     "layout_confidences",
+    "annotated_layout",
     "prior_channels",
     "line_channels",
     "recover_line_channels",
@@ -104,6 +105,18 @@ def layout_confidences(layout: Any, shape: tuple[int, int]) -> np.ndarray:
 
         conf = cv2.resize(conf, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, -1)
     return conf
+
+
+def annotated_layout(annotation: Any) -> LayoutAnnotation | None:
+    """An annotation's layout when it holds one (a label map, fields or polygons), else None.
+
+    A rendered scene carries its exact label map; a photo's annotation usually has no
+    layout, or an empty one, and then the layout must be recovered.
+    """
+    lay = getattr(annotation, "layout", None)
+    if lay is None or (lay.label_map is None and lay.fields is None and not lay.polygons):
+        return None
+    return lay
 
 
 def _one_hot(label_map: np.ndarray) -> np.ndarray:

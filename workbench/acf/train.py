@@ -47,6 +47,7 @@ from workbench.acf.ldcf import (
 )
 from workbench.acf.options import PRIOR_MODES, AcfOptions
 from workbench.acf.prior import (
+    annotated_layout,
     layout_confidences,
     overlay_image,
     prior_stack,
@@ -422,11 +423,9 @@ class _Images:
 
     def _apply_mode(self, img: np.ndarray, ann: Any) -> tuple[np.ndarray, np.ndarray | None]:
         """The image the channels see and the prior channels (float16) of the mode."""
-        has = ann.layout is not None and (ann.layout.label_map is not None
-                                          or ann.layout.fields is not None
-                                          or bool(ann.layout.polygons))
-        if self.layouts == "annotation" and has:
-            conf = layout_confidences(ann.layout, img.shape[:2])
+        layout = annotated_layout(ann) if self.layouts == "annotation" else None
+        if layout is not None:
+            conf = layout_confidences(layout, img.shape[:2])
         else:
             # the layout detect() uses when none is given: train and test alike
             conf = recover_confidences(img)

@@ -36,6 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         'thin-object models, \'{"thin_stretch": null}\' turns them off; the '
                         "text + sign prior row scans the wall views, "
                         '\'{"wall_views": false}\' turns them off)')
+    p.add_argument("--true-layouts", action="store_true",
+                   help="add a 'prior-true' row to each scene-analysis case: prior mode on "
+                        "the renderer's exact layouts instead of recovered ones, what the "
+                        "layout knowledge is worth when the layout is right (one more "
+                        "training per case)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
@@ -69,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     experiments = tuple(args.experiments) if args.experiments else EXPERIMENTS
     options = ReproduceOptions(quick=args.quick, seed=args.seed, experiments=experiments,
                                real=tuple(args.data_real), folds=args.folds,
-                               acf=_acf_overrides(args.acf))
+                               acf=_acf_overrides(args.acf), true_layouts=args.true_layouts)
     result = reproduce(options, args.out, cache_dir=args.cache, n_jobs=args.jobs,
                        dask_address=args.dask, progress=not args.no_progress)
     summary = {

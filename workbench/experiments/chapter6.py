@@ -29,11 +29,15 @@ from workbench.experiments.detection import LAYOUT_PRIORS, recover_layouts, trai
 from workbench.experiments.parallel import Task
 from workbench.experiments.propagation import DETECTORS, propagate_train_and_evaluate
 
-__all__ = ["EXPERIMENTS", "PRIORS", "ReproduceOptions", "build_tasks", "kfold_indices",
-           "estimated_cost", "layout_tasks", "needs_layouts", "share_training", "shared_result"]
+__all__ = ["EXPERIMENTS", "PRIORS", "TRUE_LAYOUT_ROW", "ReproduceOptions", "build_tasks",
+           "kfold_indices", "estimated_cost", "layout_tasks", "needs_layouts", "share_training",
+           "shared_result"]
 
 EXPERIMENTS = ("feature_extractors", "training_size", "scene_analysis", "real_data")
 PRIORS = ("raw", "overlay", "prior")
+#: Name of the scene-analysis row of ``prior`` mode on the renderer's true layouts
+#: (``ReproduceOptions.true_layouts``): not a mode a photo can have, so never a "best mode".
+TRUE_LAYOUT_ROW = "prior-true"
 THESIS_TRAIN_SIZES = (130, 170, 300, 900)
 #: AcfOptions of the rendered-door experiments (training size, doors fully and partially
 #: visible) under the run's ``acf`` overrides: thin-object models for the doors seen
@@ -83,6 +87,12 @@ class ReproduceOptions:
         :class:`workbench.acf.AcfOptions` overrides for every detector; the rendered-door
         experiments apply them over :data:`DOOR_ACF` (thin-object models), text + sign
         over :data:`TEXT_SIGN_ACF` (wall views in ``prior`` mode).
+    true_layouts : bool
+        Add to each scene-analysis case a row ``prior-true``: ``prior`` mode trained and
+        tested on the renderer's exact layouts (label maps) instead of recovered ones.
+        It bounds what the layout knowledge itself is worth, and its gap to ``prior``
+        is what the layout recovery's errors cost. Off by default: one more training
+        per case (about half an hour more of the full run on 2 cores).
     """
 
     quick: bool = False
@@ -93,6 +103,7 @@ class ReproduceOptions:
     width: int = 640
     height: int = 480
     acf: dict[str, Any] = field(default_factory=dict)
+    true_layouts: bool = False
 
     def __post_init__(self) -> None:
         import difflib
@@ -182,6 +193,11 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
                     "detect", train_and_evaluate,
                     dict(train=train, test=test, classes=classes, prior=prior, acf=case_acf,
                          seed=seed))))
+            if o.true_layouts:
+                rows.append((f"{case}/{TRUE_LAYOUT_ROW}", Task(
+                    "detect", train_and_evaluate,
+                    dict(train=train, test=test, classes=classes, prior="prior",
+                         acf=case_acf, seed=seed, layouts="annotation"))))
         out["scene_analysis"] = rows
     if "real_data" in o.experiments and o.real:
         from workbench.datasets import load
@@ -204,8 +220,13 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
 
 
 def needs_layouts(task: Task) -> bool:
-    """Whether ``task`` trains or evaluates a detector in a layout mode (overlay, prior)."""
-    return task.function is train_and_evaluate and task.config.get("prior") in LAYOUT_PRIORS
+    """Whether ``task`` trains or evaluates a detector on recovered layouts (overlay, prior).
+
+    A task on the annotations' layouts (``layouts="annotation"``, the ``prior-true``
+    rows) recovers none.
+    """
+    return (task.function is train_and_evaluate and task.config.get("prior") in LAYOUT_PRIORS
+            and task.config.get("layouts", "recover") == "recover")
 
 
 def layout_tasks(tasks: list[Task], *, chunk: int = 50) -> list[Task]:

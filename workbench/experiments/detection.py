@@ -74,13 +74,19 @@ def acf_options(overrides: dict[str, Any] | None) -> Any:
 
 
 def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str], *,
-                         iou: float = 0.5, keep_samples: int = 0) -> dict[str, Any]:
+                         iou: float = 0.5, keep_samples: int = 0,
+                         layouts: str = "recover") -> dict[str, Any]:
     """Run a detector over a data set and evaluate it per class.
+
+    ``layouts="annotation"`` gives the overlay and prior modes each image's annotated
+    layout (a rendered scene's exact label map) instead of recovering it; images
+    without one are recovered as usual.
 
     Returns a JSON dict with ``per_class`` metrics, the detection time per image,
     and the boxes of the first ``keep_samples`` images (for the report's pictures).
     """
     from workbench.acf.evaluate import annotation_truth
+    from workbench.acf.prior import annotated_layout
     from workbench.metrics import evaluate_detections
 
     preds: list[list[Box]] = []
@@ -88,8 +94,10 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     t0 = time.perf_counter()
     for i in range(len(dataset)):
         image = dataset.image(i)  # image first: a renderer then derives the annotation
-        preds.append([b for b in detector.detect(image) if b.label in classes])
-        gts.append(annotation_truth(dataset.annotation(i), classes))  # bbGt ignore rule
+        ann = dataset.annotation(i)
+        layout = annotated_layout(ann) if layouts == "annotation" else None
+        preds.append([b for b in detector.detect(image, layout=layout) if b.label in classes])
+        gts.append(annotation_truth(ann, classes))  # bbGt ignore rule
     seconds = time.perf_counter() - t0
     evals = evaluate_detections(preds, gts, iou=iou, classes=list(classes))
     samples = [
@@ -116,6 +124,7 @@ def train_and_evaluate(
     test_indices: list[int] | None = None,
     keep_samples: int = 4,
     also_test: list[str] | None = None,
+    layouts: str = "recover",
 ) -> dict[str, Any]:
     """Train on the data set ``train`` (a spec string), evaluate on ``test``.
 
@@ -135,6 +144,12 @@ def train_and_evaluate(
         experiments that train on the same data share one training
         (:func:`workbench.experiments.chapter6.share_training`). Their evaluations
         are under ``result["also"][spec]``, each with its ``n_test_images``.
+    layouts : {"recover", "annotation"}
+        Where the overlay and prior modes take each image's layout from, in training
+        and test alike: recovered by :func:`workbench.layout.recover` (default, what a
+        photo gets) or the annotation's (a rendered scene's exact label map). With
+        ``annotation`` the row says what the layout knowledge is worth when the layout
+        is right, and its gap to ``recover`` what the recovery's errors cost.
     """
     from workbench.acf import train_detector
     from workbench.datasets import load
@@ -147,15 +162,17 @@ def train_and_evaluate(
     options = acf_options(acf)
     t0 = time.perf_counter()
     detector = train_detector(train_ds, classes=classes, options=options, prior=prior,
-                              progress=False, rng=seed)
+                              layouts=layouts, progress=False, rng=seed)
     train_seconds = time.perf_counter() - t0
-    result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples)
+    result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples,
+                                  layouts=layouts)
     if also_test:
         result["also"] = {}
         for spec in also_test:
             other = load(spec)
             result["also"][spec] = {
-                **evaluate_detector_on(detector, other, classes, keep_samples=keep_samples),
+                **evaluate_detector_on(detector, other, classes, keep_samples=keep_samples,
+                                       layouts=layouts),
                 "n_test_images": len(other)}
     result.update(
         train=train, test=test, prior=prior, classes=classes,
@@ -164,6 +181,7 @@ def train_and_evaluate(
                           for a in train_ds.annotations()),
         n_test_images=len(test_ds),
         train_seconds=train_seconds,
+        layouts=layouts,
     )
     if "thin" in detector.metadata:  # thin-object models (AcfOptions.thin_stretch)
         result["thin"] = detector.metadata["thin"]

@@ -13,6 +13,7 @@ import numpy as np
 from workbench.experiments.cache import ResultCache
 from workbench.experiments.chapter6 import (
     PRIORS,
+    TRUE_LAYOUT_ROW,
     ReproduceOptions,
     build_tasks,
     estimated_cost,
@@ -152,18 +153,19 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
                            r.get("detect_seconds_per_image")])
     for case in sorted({n.split("/")[0] for n in rows}):
         curves = []
-        for prior in PRIORS:
+        for prior in (*PRIORS, TRUE_LAYOUT_ROW):
             r = rows.get(f"{case}/{prior}")
             if r:
                 for cls, ev in r.get("per_class", {}).items():
                     curves.append((f"{prior} {cls}", ev))
-        figs.append(Figure(f"{case}: raw vs overlay vs prior", curves_figure(case, curves),
-                           f"scene_{case}"))
+        title = f"{case}: raw vs overlay vs prior" + (
+            " vs prior on true layouts" if f"{case}/{TRUE_LAYOUT_ROW}" in rows else "")
+        figs.append(Figure(title, curves_figure(case, curves), f"scene_{case}"))
     lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
             "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
             "confidences as channels and windows gated to walls.")
     table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows),
-                                      _aim_note(rows)) if n)
+                                      _aim_note(rows), _true_note(rows)) if n)
     return [table, scene_findings(rows), *figs]
 
 
@@ -205,6 +207,20 @@ def _aim_note(rows: dict[str, Any]) -> str:
             "default.")
 
 
+def _true_note(rows: dict[str, Any]) -> str:
+    """What the ``prior-true`` rows are, for a table's note."""
+    true = [n for n in rows if n.endswith(f"/{TRUE_LAYOUT_ROW}")]
+    if not true:
+        return ""
+    return (f"Rows {', '.join(true)} are prior mode trained and tested on the renderer's "
+            "exact layouts (its label maps) instead of recovered ones (reproduce "
+            "--true-layouts). No photo has one, so they are never the best mode; they "
+            "bound what the layout knowledge is worth, and their gap to the prior rows is "
+            "what the layout recovery's errors cost. Their line channels still come from "
+            "the image's own line segments, and their wall views (if any) are the true "
+            "layout's walls warped by the vanishing directions of those segments.")
+
+
 #: Column of the 95 % bootstrap interval of a row's AP.
 AP_CI_COL = "AP 95 % interval"
 CI_NOTE = ("'AP 95 % interval': the 2.5 and 97.5 percentiles of the AP over 1000 draws of "
@@ -221,7 +237,10 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
     """Plain statements of what the layout knowledge did, computed from the rows.
 
     For each case: the AP change of ``overlay`` (the thesis's method) and ``prior``
-    (ours) over ``raw``, and whether the best mode meets the target of
+    (ours) over ``raw``; with a ``prior-true`` row (``ReproduceOptions.true_layouts``)
+    also its change over ``raw`` and over ``prior`` (what the layout recovery's errors
+    cost); and whether the best mode (of raw, overlay and prior: a photo has no true
+    layout) meets the target of
     :data:`SCENE_TARGETS`. When both rows keep their ranked matches, the change is
     a gain or a loss only if its 95 % paired-bootstrap interval over the test images
     (:func:`workbench.metrics.bootstrap.paired_ap_difference`: both modes on the same
@@ -245,22 +264,14 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
         ev = {p: _mean_ev(rows[f"{case}/{p}"]) for p in PRIORS if f"{case}/{p}" in rows}
         if not ev:
             continue
-        words = []
-        raw_ap = ev.get("raw", (None, None))[0]
-        for mode in ("overlay", "prior"):
-            ap = ev.get(mode, (None, None))[0]
-            if ap is None or raw_ap is None:
-                continue
-            d = ap - raw_ap
-            ma, mb = _matches(rows[f"{case}/raw"]), _matches(rows[f"{case}/{mode}"])
-            if ma is not None and mb is not None and ma[0].n_images == mb[0].n_images:
-                lo, hi = paired_ap_difference(ma, mb)
-                words.append(f"{mode} vs raw AP {d:+.3f} (95 % interval {lo:+.3f} to "
-                             f"{hi:+.3f}: {verdict(lo, hi)})")
-                continue
-            said = ("gain" if d > tolerance else "loss" if d < -tolerance
-                    else f"no change beyond ±{tolerance:g}")
-            words.append(f"{mode} vs raw AP {d:+.3f} ({said})")
+        pairs = [("raw", mode, f"{mode} vs raw") for mode in ("overlay", "prior")]
+        pairs += [("raw", TRUE_LAYOUT_ROW, "prior on true layouts vs raw"),
+                  ("prior", TRUE_LAYOUT_ROW,
+                   "true vs recovered layouts in prior mode (what the recovery's errors cost)")]
+        words = [w for base, other, label in pairs
+                 if f"{case}/{base}" in rows and f"{case}/{other}" in rows
+                 and (w := _change(rows[f"{case}/{base}"], rows[f"{case}/{other}"], label,
+                                   tolerance)) is not None]
         scored = [(ap, p) for p, (ap, _) in ev.items() if ap is not None]
         if scored:
             best_ap, best = max(scored)
@@ -280,6 +291,27 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
             words.append(text)
         parts.append(f"{case}: " + "; ".join(words))
     return "Findings (computed from the table): " + ". ".join(parts) + "."
+
+
+def _change(base: dict[str, Any], other: dict[str, Any], label: str,
+            tolerance: float) -> str | None:
+    """``label AP +d (95 % interval lo to hi: verdict)`` of row ``other`` over row ``base``.
+
+    With both rows' ranked matches on the same test images the verdict is the paired
+    bootstrap's; without them a change beyond ``tolerance`` is called a gain or a loss.
+    None when either row has no AP.
+    """
+    a, b = _mean_ev(base)[0], _mean_ev(other)[0]
+    if a is None or b is None:
+        return None
+    d = b - a
+    ma, mb = _matches(base), _matches(other)
+    if ma is not None and mb is not None and ma[0].n_images == mb[0].n_images:
+        lo, hi = paired_ap_difference(ma, mb)
+        return f"{label} AP {d:+.3f} (95 % interval {lo:+.3f} to {hi:+.3f}: {verdict(lo, hi)})"
+    said = ("gain" if d > tolerance else "loss" if d < -tolerance
+            else f"no change beyond ±{tolerance:g}")
+    return f"{label} AP {d:+.3f} ({said})"
 
 
 def _real_section(rows: dict[str, Any]) -> list[Any]:
