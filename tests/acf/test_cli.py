@@ -216,3 +216,34 @@ def test_train_detector_switches_the_line_channels_off_on_request(coco_dir, tmp_
     det = load_detector(str(out) + ".npz")
     assert det.prior == "prior" and not det.options.vp_lines
     assert "--no-vp-lines" in det.metadata["command"]
+
+
+def test_train_detector_can_take_the_annotated_layouts(tmp_path, capsys, monkeypatch):
+    import workbench.acf.detect as detect
+    import workbench.acf.train as train
+    from workbench.acf import load_detector
+
+    def refuse(image, **kw):
+        raise AssertionError("a layout was recovered")
+
+    # rendered scenes carry their exact label maps: no layout is recovered, in training
+    # nor in evaluate-detector, which follows the model's metadata
+    monkeypatch.setattr(train, "recover_confidences", refuse)
+    monkeypatch.setattr(detect, "recover_confidences", refuse)
+    data = "synth:doors?n=4&seed=0&width=160&height=120&visibility=full"
+    model = tmp_path / "true"
+    assert main(["train-detector", "--data", data, "--classes", "door", "--prior", "prior",
+                 "--layouts", "annotation", "--n-weak", "8,16", "--n-neg", "200",
+                 "--n-jitter", "0", "--casc-recall", "none", "--no-box-regression",
+                 "--no-progress", "--out", str(model)]) == 0
+    det = load_detector(str(model) + ".npz")
+    assert det.metadata["layouts"] == "annotation"
+    assert " --layouts annotation" in det.metadata["command"]
+    capsys.readouterr()
+    assert main(["evaluate-detector", "--model", str(model) + ".npz", "--data",
+                 "synth:doors?n=2&seed=1000&width=160&height=120&visibility=full",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_images"] == 2
+    assert main(["train-detector", "--data", data, "--classes", "door", "--layouts",
+                 "annotation", "--out", str(tmp_path / "raw")]) == 2
+    assert "--layouts annotation needs --prior overlay or prior" in capsys.readouterr().err

@@ -28,6 +28,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--classes", required=True, help="comma-separated classes, e.g. door,text,sign")
     t.add_argument("--prior", choices=("raw", "overlay", "prior"), default="raw",
                    help="layout use: raw (baseline), overlay (thesis), prior (ours)")
+    t.add_argument("--layouts", choices=("recover", "annotation"), default="recover",
+                   help="where overlay / prior take each image's layout from: recover "
+                        "(default; what detect does with a photo) or annotation (the data "
+                        "set's labelled layouts, e.g. a rendered scene's exact label map; "
+                        "evaluate-detector then uses the annotations' layouts too)")
     t.add_argument("--stages", type=int, default=None, metavar="N",
                    help="training stages (n_weak 32, 128, 512, 2048 -> the first N)")
     t.add_argument("--n-weak", default=None, metavar="LIST",
@@ -189,12 +194,18 @@ def run_train(args: argparse.Namespace) -> int:
                       thin_stretch=args.thin_stretch,
                       thin_images=base.thin_images if args.thin_images is None
                       else args.thin_images)
+    if args.layouts == "annotation" and args.prior == "raw":
+        raise WorkbenchError("--layouts annotation needs --prior overlay or prior: the raw "
+                             "mode uses no layout")
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
+                         layouts=args.layouts,
                          progress=not args.no_progress, rng=args.seed, negatives=neg,
                          n_jobs=args.jobs, box_regression=not args.no_box_regression)
     extra = "".join(f" --negatives {s}" for s in args.negatives)
+    if args.layouts != "recover":
+        extra += f" --layouts {args.layouts}"
     if args.object_training_size is not None:
         extra += f" --object-training-size {args.object_training_size}"
     if args.n_shapes is not None:
