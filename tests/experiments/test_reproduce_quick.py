@@ -29,6 +29,8 @@ def test_reproduce_quick_writes_the_report_and_a_second_run_reuses_the_cache(tmp
     # every AP row has its bootstrap interval, and the findings judge by the paired one
     assert md.count("AP 95 % interval") >= 2 and "vs raw AP" in md
     assert "95 % interval" in md.split("Findings (computed from the table)")[1]
+    # what the prior mode's gate adds: the same detector evaluated without it
+    assert md.count("prior's gating (the same detector with vs without its gate) AP") == 3
 
     assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "1", "--no-progress",
                  "--json"]) == 0
@@ -126,3 +128,23 @@ def test_rows_without_ranked_matches_fall_back_to_the_tolerance():
             "doors-full/prior": {"per_class": {"door": {"ap_voc": 0.85, "lamr": 0.3}}}}
     assert "prior vs raw AP +0.050 (gain)" in scene_findings(rows)
     assert ap_interval_of(rows["doors-full/raw"]) is None
+
+
+def test_findings_and_the_real_table_say_what_the_gate_adds():
+    from workbench.experiments.reproduce import _real_section, scene_findings
+
+    dts, gts = _doors(np.random.default_rng(1), 120)
+    gated = [[b for b in d if b.y != 200] for d in dts]  # the gate drops the clutter
+    prior = {**_result(gated, gts), "ungated": _result(dts, gts)}
+    text = scene_findings({"doors-full/raw": _result(dts, gts), "doors-full/prior": prior})
+    assert "prior's gating (the same detector with vs without its gate) AP +" in text
+    assert text.count(": gain)") == 2  # prior over raw, and the gate alone
+    spec = "yolo:doors"
+    rows = {f"{spec}/prior/fold{k}": {**prior, "n_test_images": 120} for k in range(2)}
+    rows[f"{spec}/raw/fold0"] = {**_result(dts, gts), "n_test_images": 120}
+    (table,) = _real_section(rows)
+    names = [r[1] for r in table.rows]
+    assert names == ["prior", "prior, gate off", "raw"]
+    on, off = table.rows[0], table.rows[1]
+    assert on[3] > off[3] and on[4] == 0.0 and on[7] == off[7] == 240
+    assert "what the gate adds" in table.note

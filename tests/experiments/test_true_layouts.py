@@ -69,6 +69,13 @@ def test_a_true_layout_task_recovers_no_layout_in_training_or_test(monkeypatch):
     out = train_and_evaluate(**TINY, layouts="annotation")
     assert out["layouts"] == "annotation" and out["n_test_images"] == 3
     assert out["per_class"]["door"]["n_images"] == 3
+    # prior mode also evaluates the same detector without its gate (the report's finding)
+    ungated = out["ungated"]["per_class"]["door"]
+    assert ungated["n_images"] == 3 and "matches" in ungated
+    assert ungated["n_det"] >= out["per_class"]["door"]["n_det"]  # the gate only removes
+    off = train_and_evaluate(**{**TINY, "acf": {**TINY["acf"], "gate": False}},
+                             layouts="annotation")
+    assert "ungated" not in off
     with pytest.raises(AssertionError, match="recovered"):  # the default does recover
         train_and_evaluate(**TINY)
 

@@ -144,6 +144,9 @@ def train_and_evaluate(
         experiments that train on the same data share one training
         (:func:`workbench.experiments.chapter6.share_training`). Their evaluations
         are under ``result["also"][spec]``, each with its ``n_test_images``.
+        In ``prior`` mode the test set is also evaluated with the same detector's
+        gating off (``result["ungated"]``, per class as in the result), so the report
+        can say how much of the mode's effect the gate gives.
     layouts : {"recover", "annotation"}
         Where the overlay and prior modes take each image's layout from, in training
         and test alike: recovered by :func:`workbench.layout.recover` (default, what a
@@ -166,6 +169,11 @@ def train_and_evaluate(
     train_seconds = time.perf_counter() - t0
     result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples,
                                   layouts=layouts)
+    if prior == "prior" and detector.options.gate:
+        # the same detector without its gating: what the gate adds to the channels
+        ungated = evaluate_detector_on(detector.with_options(gate=False), test_ds, classes,
+                                       layouts=layouts)
+        result["ungated"] = {k: ungated[k] for k in ("per_class", "detect_seconds_per_image")}
     if also_test:
         result["also"] = {}
         for spec in also_test:

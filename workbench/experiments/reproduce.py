@@ -163,7 +163,8 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
         figs.append(Figure(title, curves_figure(case, curves), f"scene_{case}"))
     lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
             "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
-            "confidences as channels and windows gated to walls.")
+            "confidences as channels and windows gated to walls. The findings also give "
+            "what the gate adds: the same prior detector evaluated without it.")
     table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows),
                                       _aim_note(rows), _true_note(rows)) if n)
     return [table, scene_findings(rows), *figs]
@@ -237,10 +238,11 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
     """Plain statements of what the layout knowledge did, computed from the rows.
 
     For each case: the AP change of ``overlay`` (the thesis's method) and ``prior``
-    (ours) over ``raw``; with a ``prior-true`` row (``ReproduceOptions.true_layouts``)
-    also its change over ``raw`` and over ``prior`` (what the layout recovery's errors
-    cost); and whether the best mode (of raw, overlay and prior: a photo has no true
-    layout) meets the target of
+    (ours) over ``raw``; what the ``prior`` mode's gating adds, from the same detector
+    evaluated without it (``result["ungated"]``); with a ``prior-true`` row
+    (``ReproduceOptions.true_layouts``) also its change over ``raw`` and over ``prior``
+    (what the layout recovery's errors cost); and whether the best mode (of raw,
+    overlay and prior: a photo has no true layout) meets the target of
     :data:`SCENE_TARGETS`. When both rows keep their ranked matches, the change is
     a gain or a loss only if its 95 % paired-bootstrap interval over the test images
     (:func:`workbench.metrics.bootstrap.paired_ap_difference`: both modes on the same
@@ -268,10 +270,17 @@ def scene_findings(rows: dict[str, Any], *, tolerance: float = 0.01) -> str:
         pairs += [("raw", TRUE_LAYOUT_ROW, "prior on true layouts vs raw"),
                   ("prior", TRUE_LAYOUT_ROW,
                    "true vs recovered layouts in prior mode (what the recovery's errors cost)")]
-        words = [w for base, other, label in pairs
-                 if f"{case}/{base}" in rows and f"{case}/{other}" in rows
-                 and (w := _change(rows[f"{case}/{base}"], rows[f"{case}/{other}"], label,
-                                   tolerance)) is not None]
+        compared = [(rows[f"{case}/{base}"], rows[f"{case}/{other}"], label)
+                    for base, other, label in pairs
+                    if f"{case}/{base}" in rows and f"{case}/{other}" in rows]
+        for mode, label in (("prior", "prior's gating"),
+                            (TRUE_LAYOUT_ROW, "the gating on true layouts")):
+            r = rows.get(f"{case}/{mode}")
+            if isinstance(r, dict) and r.get("ungated"):
+                compared.append((r["ungated"], r, f"{label} (the same detector with vs "
+                                                  "without its gate)"))
+        words = [w for a, b, label in compared
+                 if (w := _change(a, b, label, tolerance)) is not None]
         scored = [(ap, p) for p, (ap, _) in ev.items() if ap is not None]
         if scored:
             best_ap, best = max(scored)
@@ -322,19 +331,28 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
     table = Table("Real data, cross-validated (mean ± std over folds)",
                   ["data", "prior", "class", "AP (VOC)", "± AP", "LAMR", "± LAMR", "images"], [])
     for (spec, prior), rs in groups.items():
-        classes = sorted({c for r in rs for c in r.get("per_class", {})})
-        for cls in classes:
-            aps = [r["per_class"][cls]["ap_voc"] for r in rs
-                   if cls in r["per_class"] and r["per_class"][cls]["ap_voc"] is not None]
-            lam = [r["per_class"][cls]["lamr"] for r in rs
-                   if cls in r["per_class"] and r["per_class"][cls]["lamr"] is not None]
-            n = sum(r.get("n_test_images", 0) for r in rs)
-            table.rows.append([spec, prior, cls,
-                               float(np.mean(aps)) if aps else None,
-                               float(np.std(aps)) if aps else None,
-                               float(np.mean(lam)) if lam else None,
-                               float(np.std(lam)) if lam else None, n])
+        n = sum(r.get("n_test_images", 0) for r in rs)
+        versions = [(prior, rs)]
+        if rs and all(isinstance(r.get("ungated"), dict) for r in rs):
+            versions.append((f"{prior}, gate off", [r["ungated"] for r in rs]))
+        for name, results in versions:
+            classes = sorted({c for r in results for c in r.get("per_class", {})})
+            table.rows += [[spec, name, cls, *_fold_stats(results, cls), n] for cls in classes]
+    if any(row[1].endswith(", gate off") for row in table.rows):
+        table.note = ("'prior, gate off': the same fold detectors as the prior rows, evaluated "
+                      "without the gating (AcfOptions.gate), so the two rows show what the "
+                      "gate adds to the layout channels.")
     return [table]
+
+
+def _fold_stats(results: list[dict[str, Any]], cls: str) -> list[float | None]:
+    """Mean and standard deviation over folds of a class's AP and LAMR."""
+    out: list[float | None] = []
+    for key in ("ap_voc", "lamr"):
+        v = [r["per_class"][cls][key] for r in results
+             if cls in r.get("per_class", {}) and r["per_class"][cls][key] is not None]
+        out += [float(np.mean(v)) if v else None, float(np.std(v)) if v else None]
+    return out
 
 
 def _sample_figure(title: str, name: str, result: dict[str, Any]) -> Figure | None:
