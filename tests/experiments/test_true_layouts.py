@@ -85,6 +85,11 @@ def test_an_unknown_layout_source_is_refused():
 
     with pytest.raises(WorkbenchError, match="layouts must be 'recover' or 'annotation'"):
         train_and_evaluate(**TINY, layouts="truth")
+    from workbench.datasets import load
+    from workbench.experiments.detection import evaluate_detector_on
+
+    with pytest.raises(WorkbenchError, match="got 'exact'"):
+        evaluate_detector_on(None, load(TINY["test"]), ["door"], layouts="exact")
 
 
 def test_findings_say_what_true_layouts_gain_and_never_call_them_the_best_mode():

@@ -89,6 +89,8 @@ def evaluate_detector_on(detector: Any, dataset: Dataset, classes: Sequence[str]
     from workbench.acf.prior import annotated_layout
     from workbench.metrics import evaluate_detections
 
+    if layouts not in ("recover", "annotation"):
+        raise WorkbenchError(f"layouts must be 'recover' or 'annotation', got {layouts!r}")
     preds: list[list[Box]] = []
     gts: list[list[Box]] = []
     t0 = time.perf_counter()
