@@ -330,15 +330,17 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
         groups.setdefault((spec, prior), []).append(r)
     table = Table("Real data, cross-validated (mean ± std over folds)",
                   ["data", "prior", "class", "AP (VOC)", "± AP", "LAMR", "± LAMR", "images"], [])
+    gate_rows = False
     for (spec, prior), rs in groups.items():
         n = sum(r.get("n_test_images", 0) for r in rs)
         versions = [(prior, rs)]
         if rs and all(isinstance(r.get("ungated"), dict) for r in rs):
             versions.append((f"{prior}, gate off", [r["ungated"] for r in rs]))
+            gate_rows = True
         for name, results in versions:
             classes = sorted({c for r in results for c in r.get("per_class", {})})
             table.rows += [[spec, name, cls, *_fold_stats(results, cls), n] for cls in classes]
-    if any(row[1].endswith(", gate off") for row in table.rows):
+    if gate_rows:
         table.note = ("'prior, gate off': the same fold detectors as the prior rows, evaluated "
                       "without the gating (AcfOptions.gate), so the two rows show what the "
                       "gate adds to the layout channels.")
