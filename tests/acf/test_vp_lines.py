@@ -132,7 +132,8 @@ def test_a_prior_training_recovers_each_layout_once_without_a_cache_folder(monke
                         lambda self, *a, **k: small(self, *a, **{**k, "cache_mb": 0.01,
                                                                  "prepared_mb": 0.01}))
     conf = train.recover_confidences
-    monkeypatch.setattr(train, "recover_confidences", lambda img: conf(img, cache_size=0))
+    monkeypatch.setattr(train, "recover_confidences",
+                        lambda img, **k: conf(img, **k, cache_size=0))
     ds = toy_dataset(8, classes=("door",), size=(120, 160), rng=2)
     imgs = [ds.image(i) for i in range(len(ds))]
     train_detector(ds, classes=["door"], options=replace(FAST, n_weak=(4, 8)), prior="prior",

@@ -276,6 +276,11 @@ class Detector:
         Learned LDCF filters (:mod:`workbench.acf.ldcf`), present exactly when
         ``options.filters`` is set: :meth:`pyramid` then returns the decorrelated
         channels (``C * n_filter`` channels at ``2 * shrink``).
+    layout_model : LayoutModel or None
+        The layout model whose recovered layouts the ``overlay`` / ``prior`` modes
+        were trained on, and recover with at detection (``detect`` without a
+        ``layout``); None is the shipped model (:func:`workbench.layout.load_model`).
+        A model file keeps it (:mod:`workbench.acf.model_io`).
     """
 
     classes: list[str]
@@ -284,12 +289,22 @@ class Detector:
     prior: str = "raw"
     metadata: dict[str, Any] = field(default_factory=dict)
     filters: np.ndarray | None = None
+    layout_model: Any = field(default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         missing = [c for c in self.classes if not any(m.spec.label == c for m in self.models)]
         if missing:
             raise WorkbenchError(f"detector has no model for classes {missing}")
+        if self.layout_model is not None:
+            from workbench.layout.model_io import LayoutModel
+
+            if not isinstance(self.layout_model, LayoutModel):
+                raise WorkbenchError(f"layout_model must be a LayoutModel or None, got "
+                                     f"{type(self.layout_model).__name__}")
+            if self.prior == "raw":
+                raise WorkbenchError("a raw detector sees no layout; layout_model is for the "
+                                     "overlay and prior modes")
         want = self.options.filters
         if (want is None) != (self.filters is None):
             raise WorkbenchError(f"AcfOptions.filters is {want!r} but the detector "
@@ -352,7 +367,7 @@ class Detector:
         if self.prior == "raw":
             return image, None, None
         if layout is None:
-            conf = recover_confidences(image)
+            conf = recover_confidences(image, model=self.layout_model)
         else:
             conf = layout_confidences(layout, image.shape[:2])
         if self.prior == "overlay":

@@ -8,8 +8,9 @@ cache is off unless a folder is set with :func:`set_directory` (the experiment
 runner does so for its worker processes) or the environment variable
 ``WORKBENCH_LAYOUT_CACHE`` names one.
 
-An entry is keyed by the SHA-1 of the image bytes and of the layout model file,
-so a retrained model never reuses old layouts. Entries are float16 confidences
+An entry is keyed by the SHA-1 of the image bytes and of the layout model (the
+shipped model's file, or the arrays of a model a detector was trained with), so a
+retrained model never reuses old layouts. Entries are float16 confidences
 in a compressed ``.npz`` (about 0.25 MB at 640 x 480); a corrupt entry is
 recomputed and overwritten, never trusted.
 """
@@ -17,15 +18,18 @@ recomputed and overwritten, never trusted.
 from __future__ import annotations
 
 import hashlib
+import weakref
 import zipfile
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from workbench.fileio import CacheFolder, atomic_write_bytes
 
-__all__ = ["directory", "set_directory", "load", "save", "model_fingerprint"]
+__all__ = ["directory", "set_directory", "load", "save", "key", "model_fingerprint",
+           "layout_model_fingerprint"]
 
 ENV = "WORKBENCH_LAYOUT_CACHE"
 _FOLDER = CacheFolder(ENV, what="layout cache")
@@ -51,11 +55,37 @@ def model_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
-def key(image: np.ndarray) -> str:
-    """Cache key of one image: SHA-1 of its bytes and shape plus the model fingerprint."""
+_FINGERPRINTS: dict[int, tuple[weakref.ref, str]] = {}
+
+
+def layout_model_fingerprint(model: Any = None) -> str:
+    """Fingerprint of the layout model that recovers the layouts.
+
+    ``None`` is the shipped model (:func:`model_fingerprint`, its file's SHA-1);
+    a :class:`~workbench.layout.LayoutModel` is fingerprinted by its arrays and
+    options (:func:`workbench.layout.model_io.model_fingerprint`), once per object.
+    """
+    if model is None:
+        return model_fingerprint()
+    hit = _FINGERPRINTS.get(id(model))
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    from workbench.layout.model_io import model_fingerprint as fingerprint
+
+    fp = fingerprint(model)
+    _FINGERPRINTS[id(model)] = (weakref.ref(model), fp)
+    return fp
+
+
+def key(image: np.ndarray, model: Any = None) -> str:
+    """Cache key of one image: SHA-1 of its bytes and shape plus the layout model's fingerprint.
+
+    ``model`` None (the shipped layout model) gives the keys of every cache made
+    before detectors could carry their own layout model.
+    """
     a = np.ascontiguousarray(image)
     h = hashlib.sha1(a.tobytes())
-    h.update(repr((a.shape, a.dtype.str, model_fingerprint())).encode())
+    h.update(repr((a.shape, a.dtype.str, layout_model_fingerprint(model))).encode())
     return h.hexdigest()
 
 

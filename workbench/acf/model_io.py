@@ -3,7 +3,9 @@
 The JSON holds the format version, the options (``dataclasses.asdict``), the
 classes, the prior mode, each aspect model's window and calibration, and the
 training provenance; the ``.npz`` holds each model's tree arrays (and, for an
-LDCF model, its ``filters`` (C, n_filter, w, w) float32 array) and is read
+LDCF model, its ``filters`` (C, n_filter, w, w) float32 array; for a detector trained
+on its own layout model, that model's arrays under ``layout_`` and its metadata
+under ``"layout_model"`` in the JSON) and is read
 with ``allow_pickle=False``. A file of a newer format version is refused; a
 truncated or corrupt file raises :class:`~workbench.errors.WorkbenchError`.
 """
@@ -34,6 +36,8 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "save_detector", "load_detector", "defaul
 
 FORMAT = "workbench.acf.detector"
 FORMAT_VERSION = 1
+#: Prefix of the embedded layout model's arrays in a detector's ``.npz``.
+LAYOUT_PREFIX = "layout_"
 
 
 def _paths(path: str | Path) -> tuple[Path, Path]:
@@ -72,6 +76,11 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
     if detector.filters is not None:  # LDCF filters (optional; older files have none)
         arrays["filters"] = np.asarray(detector.filters, np.float32)
         meta["filters"] = {"array": "filters", "shape": list(detector.filters.shape)}
+    if detector.layout_model is not None:  # its own layout model (optional, like filters)
+        from workbench.layout.model_io import model_arrays, model_metadata
+
+        arrays.update(model_arrays(detector.layout_model, LAYOUT_PREFIX))
+        meta["layout_model"] = model_metadata(detector.layout_model)
     np.savez_compressed(buf, **arrays)
     npz_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(npz_path, buf.getvalue())
@@ -189,10 +198,25 @@ def load_detector(path: str | Path | None = None) -> Detector:
                                                      npz_path),
                                      rejection))
         return Detector(list(meta["classes"]), models, options, prior,
-                        dict(meta.get("metadata", {})), filters=filters)
+                        dict(meta.get("metadata", {})), filters=filters,
+                        layout_model=_load_layout_model(meta, arrays, npz_path, json_path))
     except (KeyError, TypeError, ValueError) as e:
         raise WorkbenchError(f"malformed detector file (missing or bad field {e}); re-save the "
                              f"model", path=json_path) from e
+
+
+def _load_layout_model(meta: dict, arrays: dict[str, np.ndarray], npz_path: Path,
+                       json_path: Path) -> Any:
+    """The detector's own layout model, or None (the shipped one) for files without one."""
+    if "layout_model" not in meta:
+        if any(k.startswith(LAYOUT_PREFIX) for k in arrays):
+            raise WorkbenchError("the arrays hold a layout model but the metadata has no "
+                                 "'layout_model' entry; re-save the model", path=npz_path)
+        return None
+    from workbench.layout.model_io import model_from_arrays
+
+    return model_from_arrays(arrays, meta["layout_model"], prefix=LAYOUT_PREFIX, path=npz_path,
+                             meta_path=json_path)
 
 
 def _load_regressor(m: dict, k: int, arrays: dict[str, np.ndarray], spec: ShapeSpec,

@@ -51,6 +51,7 @@ __all__ = [
     "Gate",
     "GATES",
     "recover_confidences",
+    "layout_model_provenance",
 ]
 
 #: RGB colour of each face in FACES order for the ``overlay`` mode.
@@ -426,8 +427,33 @@ def _box_mean(channel: np.ndarray, x0: np.ndarray, y0: np.ndarray, x1: np.ndarra
 _CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
 
 
-def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarray:
+def layout_model_provenance(model: Any = None) -> dict[str, Any]:
+    """What a detector's metadata records of the layout model it was trained with.
+
+    ``{"source": "shipped" | "own", "fingerprint": ...}`` and, for an own model, its
+    training data and command (from its metadata).
+    """
+    from workbench.acf import layout_cache
+
+    out: dict[str, Any] = {"source": "shipped" if model is None else "own",
+                           "fingerprint": layout_cache.layout_model_fingerprint(model)}
+    if model is not None:
+        out.update({k: model.meta[k] for k in ("data", "command", "n_train_images")
+                    if k in model.meta})
+    return out
+
+
+def recover_confidences(image: np.ndarray, *, model: Any = None,
+                        cache_size: int = 32) -> np.ndarray:
     """Layout confidences from :func:`workbench.layout.recover`, cached per image.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB ndarray
+    model : LayoutModel, optional
+        The layout model to recover with; None is the shipped one. A detector
+        passes its own (:attr:`Detector.layout_model`), so its training and test
+        images see layouts of the same model. The caches key by the model.
 
     Returns
     -------
@@ -435,7 +461,7 @@ def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarra
     """
     from workbench.acf import layout_cache
 
-    key = layout_cache.key(image)
+    key = layout_cache.key(image, model)
     hit = _recall(_CACHE, key)
     if hit is not None:
         return hit
@@ -448,7 +474,8 @@ def recover_confidences(image: np.ndarray, *, cache_size: int = 32) -> np.ndarra
         except ImportError as e:  # pragma: no cover - depends on the layout package
             raise WorkbenchError("the overlay and prior modes need workbench.layout.recover; "
                                  "pass layout= to detect() or use prior='raw'") from e
-        conf16 = layout_confidences(recover(image), image.shape[:2]).astype(np.float16)
+        layout = recover(image) if model is None else recover(image, model=model)
+        conf16 = layout_confidences(layout, image.shape[:2]).astype(np.float16)
         layout_cache.save(key, conf16)
         # float16 always, so results do not depend on whether the disk cache is on
         conf = conf16.astype(np.float32)

@@ -177,7 +177,7 @@ def add_thin_models(detector: Any, dataset: Dataset, *, stretch: float = 3.0,
         thin = _train(StretchedDataset(dataset, stretch, max_aspect), classes=classes,
                       options=opts, prior=detector.prior, progress=progress, rng=rng,
                       negatives=None, n_jobs=n_jobs, layouts=layouts,
-                      box_regression=box_regression)
+                      box_regression=box_regression, layout_model=detector.layout_model)
     models = [replace(m, spec=replace(m.spec, stretch=float(stretch))) for m in thin.models]
     info.update(n_models=len(models), train_seconds=thin.metadata.get("train_seconds"),
                 n_positives=thin.metadata.get("n_positives"))

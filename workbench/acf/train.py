@@ -49,6 +49,7 @@ from workbench.acf.options import PRIOR_MODES, AcfOptions
 from workbench.acf.prior import (
     annotated_layout,
     layout_confidences,
+    layout_model_provenance,
     overlay_image,
     prior_stack,
     recover_confidences,
@@ -365,8 +366,10 @@ class _Images:
 
     def __init__(self, dataset: Dataset, prior: str, n_jobs: int = 2,
                  cache_mb: float = 1024, layouts: str = "recover",
-                 vp_lines: bool = False, prepared_mb: float | None = None) -> None:
+                 vp_lines: bool = False, prepared_mb: float | None = None,
+                 layout_model: Any = None) -> None:
         self.dataset = dataset
+        self.layout_model = layout_model
         self.prior = prior
         self.n_jobs = n_jobs
         self.layouts = layouts
@@ -428,7 +431,7 @@ class _Images:
             conf = layout_confidences(layout, img.shape[:2])
         else:
             # the layout detect() uses when none is given: train and test alike
-            conf = recover_confidences(img)
+            conf = recover_confidences(img, model=self.layout_model)
         if self.prior == "overlay":
             return overlay_image(img, conf), None
         return img, prior_stack(img, conf, self.vp_lines).astype(np.float16)
@@ -467,6 +470,7 @@ def train_detector(
     n_jobs: int = 2,
     layouts: str = "recover",
     box_regression: bool | Any = True,
+    layout_model: Any = None,
 ) -> Detector:
     """Train a multi-class, multi-aspect ACF detector.
 
@@ -501,6 +505,11 @@ def train_detector(
     box_regression : bool or RegressionOptions
         Fit a box regressor per aspect model after the last stage
         (:mod:`workbench.acf.regression`; True = default options, False = none).
+    layout_model : LayoutModel or path, optional
+        The layout model that recovers the layouts in ``overlay`` / ``prior`` modes
+        (:func:`workbench.layout.load_model`; e.g. one trained with ``workbench
+        train-layout`` on rooms like the training images). None: the shipped model.
+        The detector keeps it and recovers its test images' layouts with it.
 
     Returns
     -------
@@ -510,15 +519,18 @@ def train_detector(
     ------
     WorkbenchError
         No classes, an unknown prior mode, a class without positives, an empty
-        negative set, or no negative window could be sampled.
+        negative set, no negative window could be sampled, or a layout model
+        given for ``raw`` mode or not loadable.
     """
     opts = AcfOptions() if options is None else options
+    layout_model = _layout_model(layout_model, prior)
     members = []
     with _layouts_on_disk(prior):
         for seed in member_seeds(rng, opts.n_ensemble):
             members.append(_train(dataset, classes=classes, options=opts, prior=prior,
                                   progress=progress, rng=seed, negatives=negatives,
-                                  n_jobs=n_jobs, layouts=layouts, box_regression=box_regression))
+                                  n_jobs=n_jobs, layouts=layouts, box_regression=box_regression,
+                                  layout_model=layout_model))
             opts = members[0].options  # one pyramid: the first member's lambdas for all
         detector = members[0] if len(members) == 1 else pooled_detector(members)
         if opts.thin_stretch is not None:
@@ -529,6 +541,27 @@ def train_detector(
                                        layouts=layouts, box_regression=box_regression,
                                        images=opts.thin_images, n_shapes=opts.thin_shapes)
     return detector
+
+
+def _layout_key(model: Any) -> str:
+    """Which layout model a detector recovers with (its fingerprint; "" the shipped one)."""
+    if model is None:
+        return ""
+    from workbench.acf.layout_cache import layout_model_fingerprint
+
+    return layout_model_fingerprint(model)
+
+
+def _layout_model(model: Any, prior: str) -> Any:
+    """The LayoutModel to train with: None (the shipped one), a model, or a path to load."""
+    if model is None:
+        return None
+    if prior == "raw":
+        raise WorkbenchError("a layout model is used by the overlay and prior modes only; "
+                             "prior='raw' sees no layout")
+    from workbench.layout.model_io import LayoutModel, load_model
+
+    return model if isinstance(model, LayoutModel) else load_model(model)
 
 
 def member_seeds(rng: int | np.random.Generator | None, n: int) -> list[Any]:
@@ -575,9 +608,11 @@ def pooled_detector(members: Sequence[Detector]) -> Detector:
         if (list(m.classes) != list(first.classes) or m.prior != first.prior
                 or m.options.channels != first.options.channels
                 or m.options.vp_lines != first.options.vp_lines or m.filters is not None
-                or first.filters is not None):
+                or first.filters is not None
+                or _layout_key(m.layout_model) != _layout_key(first.layout_model)):
             raise WorkbenchError(
-                f"ensemble members must share classes, layout mode and channels (no LDCF "
+                f"ensemble members must share classes, layout mode, layout model and channels "
+                f"(no LDCF "
                 f"filters): {first.classes} / {first.prior} against {m.classes} / {m.prior}")
     metadata = dict(first.metadata)
     metadata["ensemble"] = [{"rng": m.metadata.get("rng"), "n_models": len(m.models),
@@ -586,7 +621,8 @@ def pooled_detector(members: Sequence[Detector]) -> Detector:
     metadata["train_seconds"] = round(sum(float(m.metadata.get("train_seconds") or 0)
                                           for m in members), 1)
     return Detector(list(first.classes), [s for m in members for s in m.models], first.options,
-                    prior=first.prior, metadata=metadata, filters=first.filters)
+                    prior=first.prior, metadata=metadata, filters=first.filters,
+                    layout_model=first.layout_model)
 
 
 @contextmanager
@@ -614,7 +650,8 @@ def _layouts_on_disk(prior: str) -> Iterator[None]:
 
 def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None, prior: str,
            progress: bool, rng: int | np.random.Generator | None, negatives: Dataset | None,
-           n_jobs: int, layouts: str, box_regression: bool | Any) -> Detector:
+           n_jobs: int, layouts: str, box_regression: bool | Any,
+           layout_model: Any = None) -> Detector:
     """:func:`train_detector` without the temporary layout cache."""
     t_start = time.perf_counter()
     opts = options or AcfOptions()
@@ -659,7 +696,8 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
         opts = replace(opts, vp_lines=False)
     if opts.wall_views and prior != "prior":  # so are the wall views
         opts = replace(opts, wall_views=False)
-    images = _Images(dataset, prior, n_jobs, layouts=layouts, vp_lines=opts.vp_lines)
+    images = _Images(dataset, prior, n_jobs, layouts=layouts, vp_lines=opts.vp_lines,
+                     layout_model=layout_model)
     # ---- lambdas (chnsScaling) on a few training images
     if opts.pyramid.lambdas is None:
         pick = gen.choice(len(dataset), min(6, len(dataset)), replace=False)
@@ -722,10 +760,11 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
         x_pos.append(xp)
     # ---- stages
     detector = Detector(classes, [ShapeModel(s, _empty_trees(opts.tree_depth)) for s in specs],
-                        opts, prior, filters=filters)
+                        opts, prior, filters=filters, layout_model=layout_model)
     neg_source = ConcatDatasetIndex(dataset, negatives)
     sets = [images] + ([_Images(negatives, prior, 1, cache_mb=256, layouts=layouts,
-                                vp_lines=opts.vp_lines, prepared_mb=512)]
+                                vp_lines=opts.vp_lines, prepared_mb=512,
+                                layout_model=layout_model)]
                        if negatives is not None
                        else [])
     x_neg: list[np.ndarray] = [np.zeros((0, len(x_pos[k][0])), np.float32) for k in
@@ -785,6 +824,7 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
         "train_seconds": round(time.perf_counter() - t_start, 1),
         "rng": rng if isinstance(rng, int) else None,
         "layouts": layouts if prior != "raw" else None,
+        "layout_model": layout_model_provenance(layout_model) if prior != "raw" else None,
         "small_positive_fraction": round(small, 4),
     })
     if filters is not None:
@@ -864,7 +904,7 @@ def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0
         raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit the "
                              f"cascade on", path=dataset.name)
     images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
-                     vp_lines=detector.options.vp_lines)
+                     vp_lines=detector.options.vp_lines, layout_model=detector.layout_model)
     out = fit_rejection_traces(detector, images, gts, with_pos, recall=recall, rng=rng)
     out.metadata["rejection"]["data"] = dataset.name
     return replace(out, options=replace(out.options, casc_recall=recall))

@@ -33,6 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default; what detect does with a photo) or annotation (the data "
                         "set's labelled layouts, e.g. a rendered scene's exact label map; "
                         "evaluate-detector then uses the annotations' layouts too)")
+    t.add_argument("--layout-model", default=None, metavar="MODEL",
+                   help="layout model (.npz of `workbench train-layout`) that recovers the "
+                        "layouts in overlay / prior modes, e.g. one trained on rooms like "
+                        "yours (default: the shipped model); the detector file keeps it, "
+                        "so detect and evaluate-detector use it too")
     t.add_argument("--stages", type=int, default=None, metavar="N",
                    help="training stages (n_weak 32, 128, 512, 2048 -> the first N)")
     t.add_argument("--n-weak", default=None, metavar="LIST",
@@ -197,15 +202,25 @@ def run_train(args: argparse.Namespace) -> int:
     if args.layouts == "annotation" and args.prior == "raw":
         raise WorkbenchError("--layouts annotation needs --prior overlay or prior: the raw "
                              "mode uses no layout")
+    if args.layout_model is not None and args.prior == "raw":
+        raise WorkbenchError("--layout-model needs --prior overlay or prior: the raw mode uses "
+                             "no layout")
+    layout_model = None
+    if args.layout_model is not None:
+        from workbench.layout import load_model
+
+        layout_model = load_model(args.layout_model)  # a bad file fails before training
     data = _load_data(args.data)
     neg = _load_data(args.negatives) if args.negatives else None
     det = train_detector(data, classes=classes, options=opts, prior=args.prior,
-                         layouts=args.layouts,
+                         layouts=args.layouts, layout_model=layout_model,
                          progress=not args.no_progress, rng=args.seed, negatives=neg,
                          n_jobs=args.jobs, box_regression=not args.no_box_regression)
     extra = "".join(f" --negatives {s}" for s in args.negatives)
     if args.layouts != "recover":
         extra += f" --layouts {args.layouts}"
+    if args.layout_model is not None:
+        extra += f" --layout-model {args.layout_model}"
     if args.object_training_size is not None:
         extra += f" --object-training-size {args.object_training_size}"
     if args.n_shapes is not None:

@@ -9,7 +9,10 @@ training data provenance, and the command that rebuilt it).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
+import json
+import zipfile
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -23,7 +26,8 @@ from workbench.layout.options import LayoutOptions, options_from_dict
 from workbench.layout.scoring import ScorerFit
 from workbench.layout.trees import BoostedTrees
 
-__all__ = ["LayoutModel", "load_model", "save_model", "FORMAT_VERSION", "DEFAULT_MODEL"]
+__all__ = ["LayoutModel", "load_model", "save_model", "model_arrays", "model_metadata",
+           "model_from_arrays", "model_fingerprint", "FORMAT_VERSION", "DEFAULT_MODEL"]
 
 FORMAT_VERSION = 1
 DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "default.npz"
@@ -64,11 +68,12 @@ def _json_path(path: Path) -> Path:
     return path.with_suffix(".json")
 
 
-def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
-    """Write ``path`` (.npz) and its ``.json`` sidecar atomically."""
-    p = Path(path)
-    if p.suffix != ".npz":
-        raise WorkbenchError("a layout model file must end in .npz", path=p)
+def model_arrays(model: LayoutModel, prefix: str = "") -> dict[str, np.ndarray]:
+    """The model's arrays, as saved in its ``.npz`` (names after ``prefix``).
+
+    A detector trained on this model's layouts keeps them under ``prefix``
+    ``"layout_"`` in its own file (:mod:`workbench.acf.model_io`).
+    """
     arrays = model.surface.to_arrays("surface_")
     arrays.update(scorer_weights=model.scorer.weights, scorer_mean=model.scorer.mean,
                   scorer_std=model.scorer.std,
@@ -78,15 +83,43 @@ def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
         arrays.update(scorer2_weights=model.scorer2.weights, scorer2_mean=model.scorer2.mean,
                       scorer2_std=model.scorer2.std,
                       scorer2_feature_set=np.array(model.scorer2.feature_set, np.int64))
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(p, buf.getvalue(), keep_previous=False)
+    return {prefix + k: np.asarray(v) for k, v in arrays.items()}
+
+
+def model_metadata(model: LayoutModel) -> dict[str, Any]:
+    """The model's JSON metadata: format, version, options and provenance."""
     meta = {"format": "workbench.layout", "format_version": FORMAT_VERSION,
             "options": dataclasses.asdict(model.options), **{k: v for k, v in model.meta.items()
                                                            if k not in ("format", "options")}}
     meta["format_version"] = FORMAT_VERSION
-    atomic_write_json(_json_path(p), meta, keep_previous=False)
+    return meta
+
+
+def model_fingerprint(model: LayoutModel) -> str:
+    """SHA-1 (16 hex digits) of the model's arrays and options: what its layouts depend on.
+
+    Two models with the same trees, scorers and options have the same fingerprint,
+    wherever they were loaded from; the provenance in ``meta`` does not count.
+    """
+    h = hashlib.sha1()
+    for name, a in sorted(model_arrays(model).items()):
+        a = np.ascontiguousarray(a)
+        h.update(repr((name, a.dtype.str, a.shape)).encode())
+        h.update(a.tobytes())
+    h.update(json.dumps(dataclasses.asdict(model.options), sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+def save_model(model: LayoutModel, path: str | PathLike[str]) -> Path:
+    """Write ``path`` (.npz) and its ``.json`` sidecar atomically."""
+    p = Path(path)
+    if p.suffix != ".npz":
+        raise WorkbenchError("a layout model file must end in .npz", path=p)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **model_arrays(model))
+    p.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(p, buf.getvalue(), keep_previous=False)
+    atomic_write_json(_json_path(p), model_metadata(model), keep_previous=False)
     for f in (p, _json_path(p)):  # model files are shared data: readable by everyone
         f.chmod(0o644)
     return p
@@ -125,23 +158,43 @@ def load_model(path: str | PathLike[str] | None = None) -> LayoutModel:
         raise WorkbenchError(f"model metadata {jp.name} missing beside the .npz; copy both files",
                              path=p)
     meta = read_json(jp)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise WorkbenchError(f"corrupt layout model ({e}); retrain with `workbench "
+                             "train-layout`", path=p) from e
+    return model_from_arrays(arrays, meta, path=p, meta_path=jp)
+
+
+def model_from_arrays(arrays: dict[str, np.ndarray], meta: Any, *, prefix: str = "",
+                      path: str | PathLike[str] | None = None,
+                      meta_path: str | PathLike[str] | None = None) -> LayoutModel:
+    """A model from its arrays (names after ``prefix``) and JSON metadata.
+
+    Raises
+    ------
+    WorkbenchError
+        Not a layout model's metadata, a newer format version, or missing or
+        malformed arrays; the error names ``meta_path`` / ``path``.
+    """
+    jp = path if meta_path is None else meta_path
     if not isinstance(meta, dict) or meta.get("format") != "workbench.layout":
         raise WorkbenchError("not a workbench layout model (format field missing)", path=jp)
     version = meta.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
         raise WorkbenchError(f"model format version {version!r} is newer than this workbench "
                              f"reads ({FORMAT_VERSION}); upgrade scene-workbench", path=jp)
+    arrays = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
     try:
-        with np.load(p, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
         surface = BoostedTrees.from_arrays(arrays, "surface_")
         scorer, scorer2, surface2 = _scorer(arrays, "scorer_"), None, None
         if "scorer2_weights" in arrays:
             surface2 = BoostedTrees.from_arrays(arrays, "surface2_")
             scorer2 = _scorer(arrays, "scorer2_")
-    except (KeyError, ValueError, OSError) as e:
-        raise WorkbenchError(f"corrupt layout model ({e}); retrain with `workbench "
-                             "train-layout`", path=p) from e
+    except (KeyError, ValueError, TypeError) as e:
+        raise WorkbenchError(f"corrupt layout model ({e!r} in the {prefix or 'model '}arrays); "
+                             "retrain with `workbench train-layout`", path=path) from e
     options = options_from_dict(meta.get("options", {}))
     return LayoutModel(surface, scorer, options, meta, surface2, scorer2)
 
