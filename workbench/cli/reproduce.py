@@ -41,6 +41,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the renderer's exact layouts instead of recovered ones, what the "
                         "layout knowledge is worth when the layout is right (one more "
                         "training per case)")
+    p.add_argument("--layout-model", default=None, metavar="MODEL",
+                   help="a layout model of your own (.npz of `workbench train-layout`, e.g. "
+                        "trained on rendered rooms) that recovers the layouts of every "
+                        "overlay and prior row instead of the shipped model")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
@@ -74,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     experiments = tuple(args.experiments) if args.experiments else EXPERIMENTS
     options = ReproduceOptions(quick=args.quick, seed=args.seed, experiments=experiments,
                                real=tuple(args.data_real), folds=args.folds,
-                               acf=_acf_overrides(args.acf), true_layouts=args.true_layouts)
+                               acf=_acf_overrides(args.acf), true_layouts=args.true_layouts,
+                               layout_model=args.layout_model)
     result = reproduce(options, args.out, cache_dir=args.cache, n_jobs=args.jobs,
                        dask_address=args.dask, progress=not args.no_progress)
     summary = {

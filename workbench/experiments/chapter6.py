@@ -25,7 +25,12 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import WorkbenchError
-from workbench.experiments.detection import LAYOUT_PRIORS, recover_layouts, train_and_evaluate
+from workbench.experiments.detection import (
+    LAYOUT_PRIORS,
+    pin_layout_model,
+    recover_layouts,
+    train_and_evaluate,
+)
 from workbench.experiments.parallel import Task
 from workbench.experiments.propagation import DETECTORS, propagate_train_and_evaluate
 
@@ -93,6 +98,11 @@ class ReproduceOptions:
         It bounds what the layout knowledge itself is worth, and its gap to ``prior``
         is what the layout recovery's errors cost. Off by default: one more training
         per case (about half an hour more of the full run on 2 cores).
+    layout_model : str, optional
+        A layout model file of one's own (``workbench train-layout``) that recovers the
+        layouts of every ``overlay`` and ``prior`` row, synthetic and real, instead of
+        the shipped model (trained on Hedau's photos). The tasks pin it by content
+        (:func:`workbench.experiments.detection.pin_layout_model`).
     """
 
     quick: bool = False
@@ -104,6 +114,7 @@ class ReproduceOptions:
     height: int = 480
     acf: dict[str, Any] = field(default_factory=dict)
     true_layouts: bool = False
+    layout_model: str | None = None
 
     def __post_init__(self) -> None:
         import difflib
@@ -156,6 +167,8 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
     """Task lists per experiment: ``{experiment: [(row name, Task), ...]}``."""
     s, acf, seed, test_seed = o.sizes, dict(o.acf), o.seed, o.seed + 1000
     door_acf = {**DOOR_ACF, **acf}
+    # the recovered-layout rows' own layout model, pinned by content (None: the shipped one)
+    own = {} if o.layout_model is None else {"layout_model": pin_layout_model(o.layout_model)}
     out: dict[str, list[tuple[str, Task]]] = {}
     if "feature_extractors" in o.experiments:
         n = s["fe_sequences"] * s["fe_frames"]
@@ -192,7 +205,7 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
                 rows.append((f"{case}/{prior}", Task(
                     "detect", train_and_evaluate,
                     dict(train=train, test=test, classes=classes, prior=prior, acf=case_acf,
-                         seed=seed))))
+                         seed=seed, **(own if prior in LAYOUT_PRIORS else {})))))
             if o.true_layouts:
                 rows.append((f"{case}/{TRUE_LAYOUT_ROW}", Task(
                     "detect", train_and_evaluate,
@@ -214,7 +227,8 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
                     rows.append((f"{spec}/{prior}/fold{k}", Task(
                         "detect", train_and_evaluate,
                         dict(train=spec, test=spec, classes=classes, prior=prior, acf=acf,
-                             seed=seed, train_indices=tr, test_indices=te))))
+                             seed=seed, train_indices=tr, test_indices=te,
+                             **(own if prior in LAYOUT_PRIORS else {})))))
         out["real_data"] = rows
     return out
 
@@ -241,24 +255,30 @@ def layout_tasks(tasks: list[Task], *, chunk: int = 50) -> list[Task]:
 
     if chunk < 1:
         raise WorkbenchError(f"chunk must be >= 1, got {chunk}")
-    images: dict[str, set[int]] = {}
+    # images per (spec, layout model): a layout is the model's, not only the image's
+    images: dict[tuple[str, str], set[int]] = {}
+    models: dict[str, dict[str, str] | None] = {}
     sizes: dict[str, int] = {}  # each spec loaded once, however many tasks use it
     for task in tasks:
         if not needs_layouts(task):
             continue
+        model = task.config.get("layout_model")
+        mkey = "" if model is None else model["fingerprint"]
+        models[mkey] = model
         for role in ("train", "test"):
             spec, idx = task.config[role], task.config.get(f"{role}_indices")
             if idx is None:
                 if spec not in sizes:
                     sizes[spec] = len(load(spec))
                 idx = range(sizes[spec])
-            images.setdefault(spec, set()).update(idx)
+            images.setdefault((spec, mkey), set()).update(idx)
     out = []
-    for spec, idx in images.items():
+    for (spec, mkey), idx in images.items():
         order = sorted(idx)
+        own = {} if models[mkey] is None else {"layout_model": models[mkey]}
         for k in range(0, len(order), chunk):
             out.append(Task("layouts", recover_layouts,
-                            dict(spec=spec, indices=order[k:k + chunk])))
+                            dict(spec=spec, indices=order[k:k + chunk], **own)))
     return out
 
 

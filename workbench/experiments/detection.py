@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,8 @@ from workbench.errors import WorkbenchError
 from workbench.metrics.bootstrap import RankedMatches
 
 __all__ = ["acf_options", "train_and_evaluate", "evaluate_detector_on", "summarise_eval",
-           "relabel", "recover_layouts", "LAYOUT_PRIORS"]
+           "relabel", "recover_layouts", "pin_layout_model", "load_pinned_layout_model",
+           "LAYOUT_PRIORS"]
 
 #: Layout-prior modes that need the room layout of every training and test image.
 LAYOUT_PRIORS = ("overlay", "prior")
@@ -127,6 +129,7 @@ def train_and_evaluate(
     keep_samples: int = 4,
     also_test: list[str] | None = None,
     layouts: str = "recover",
+    layout_model: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Train on the data set ``train`` (a spec string), evaluate on ``test``.
 
@@ -155,6 +158,10 @@ def train_and_evaluate(
         photo gets) or the annotation's (a rendered scene's exact label map). With
         ``annotation`` the row says what the layout knowledge is worth when the layout
         is right, and its gap to ``recover`` what the recovery's errors cost.
+    layout_model : dict, optional
+        A layout model of one's own that recovers the layouts (:func:`pin_layout_model`:
+        its path and fingerprint; refused if the file has changed since). None: the
+        shipped model.
     """
     from workbench.acf import train_detector
     from workbench.datasets import load
@@ -167,7 +174,8 @@ def train_and_evaluate(
     options = acf_options(acf)
     t0 = time.perf_counter()
     detector = train_detector(train_ds, classes=classes, options=options, prior=prior,
-                              layouts=layouts, progress=False, rng=seed)
+                              layouts=layouts, progress=False, rng=seed,
+                              layout_model=load_pinned_layout_model(layout_model))
     train_seconds = time.perf_counter() - t0
     result = evaluate_detector_on(detector, test_ds, classes, keep_samples=keep_samples,
                                   layouts=layouts)
@@ -193,6 +201,8 @@ def train_and_evaluate(
         train_seconds=train_seconds,
         layouts=layouts,
     )
+    if layout_model is not None:
+        result["layout_model"] = detector.metadata.get("layout_model")
     if "thin" in detector.metadata:  # thin-object models (AcfOptions.thin_stretch)
         result["thin"] = detector.metadata["thin"]
     if detector.options.wall_views and detector.prior == "prior":  # AcfOptions.wall_views
@@ -200,13 +210,47 @@ def train_and_evaluate(
     return result
 
 
-def recover_layouts(*, spec: str, indices: list[int]) -> dict[str, Any]:
+def pin_layout_model(path: str | Path) -> dict[str, str]:
+    """A layout model file pinned by its content: ``{"path": ..., "fingerprint": ...}``.
+
+    Experiment tasks name their layout model this way, so a task's cache key changes
+    when the file is retrained under the same name, and a task refuses a file that
+    changed after the run was planned (:func:`load_pinned_layout_model`).
+
+    Raises
+    ------
+    WorkbenchError
+        The file is missing or not a layout model (the error names it).
+    """
+    from workbench.layout.model_io import load_model, model_fingerprint
+
+    p = Path(path).resolve()
+    return {"path": str(p), "fingerprint": model_fingerprint(load_model(p))}
+
+
+def load_pinned_layout_model(pinned: dict[str, str] | None) -> Any:
+    """The LayoutModel of :func:`pin_layout_model`'s reference (None: the shipped one)."""
+    if pinned is None:
+        return None
+    from workbench.layout.model_io import load_model, model_fingerprint
+
+    model = load_model(pinned["path"])
+    if model_fingerprint(model) != pinned["fingerprint"]:
+        raise WorkbenchError(f"the layout model changed since this run was planned (fingerprint "
+                             f"{model_fingerprint(model)}, planned {pinned['fingerprint']}); "
+                             f"start the run again", path=pinned["path"])
+    return model
+
+
+def recover_layouts(*, spec: str, indices: list[int],
+                    layout_model: dict[str, str] | None = None) -> dict[str, Any]:
     """Recover the layout confidences of images ``indices`` of ``spec`` into the disk cache.
 
     The layout stage of a reproduction: the ``overlay`` and ``prior`` tasks of one
     case use the same images, so recovering them here first, in chunks spread over
     the workers, means each layout is recovered once instead of by both tasks at
-    the same time. Needs the layout cache folder
+    the same time. ``layout_model`` is the tasks' own layout model
+    (:func:`pin_layout_model`; None: the shipped one). Needs the layout cache folder
     (:func:`workbench.acf.layout_cache.set_directory`); the result only counts.
     """
     from workbench.acf import layout_cache
@@ -217,7 +261,8 @@ def recover_layouts(*, spec: str, indices: list[int]) -> dict[str, Any]:
         raise WorkbenchError("recover_layouts needs the layout cache folder; "
                              "set it with workbench.acf.layout_cache.set_directory")
     ds = load(spec)
+    model = load_pinned_layout_model(layout_model)
     t0 = time.perf_counter()
     for i in indices:
-        recover_confidences(ds.image(i))
+        recover_confidences(ds.image(i), model=model)
     return {"spec": spec, "n_images": len(indices), "seconds": time.perf_counter() - t0}

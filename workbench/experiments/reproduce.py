@@ -166,7 +166,8 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
             "confidences as channels and windows gated to walls. The findings also give "
             "what the gate adds: the same prior detector evaluated without it.")
     table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows),
-                                      _aim_note(rows), _true_note(rows)) if n)
+                                      _aim_note(rows), _true_note(rows),
+                                      _layout_model_note(rows)) if n)
     return [table, scene_findings(rows), *figs]
 
 
@@ -220,6 +221,21 @@ def _true_note(rows: dict[str, Any]) -> str:
             "what the layout recovery's errors cost. Their line channels still come from "
             "the image's own line segments, and their wall views (if any) are the true "
             "layout's walls warped by the vanishing directions of those segments.")
+
+
+def _layout_model_note(rows: dict[str, Any]) -> str:
+    """Which rows recover their layouts with a layout model of the run's own."""
+    own = {n: r["layout_model"] for n, r in rows.items()
+           if isinstance(r, dict) and isinstance(r.get("layout_model"), dict)
+           and r["layout_model"].get("source") == "own"}
+    if not own:
+        return ""
+    models = {m["fingerprint"]: m for m in own.values()}
+    said = "; ".join(f"fingerprint {fp}, trained on {', '.join(map(str, m.get('data') or []))}"
+                     for fp, m in models.items())
+    return (f"Rows {', '.join(own)} recover their layouts with the run's own layout model "
+            f"(reproduce --layout-model; {said}) instead of the shipped one, which was "
+            "trained on Hedau's photos.")
 
 
 #: Column of the 95 % bootstrap interval of a row's AP.
@@ -340,10 +356,12 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
         for name, results in versions:
             classes = sorted({c for r in results for c in r.get("per_class", {})})
             table.rows += [[spec, name, cls, *_fold_stats(results, cls), n] for cls in classes]
+    notes = [_layout_model_note(rows)]
     if gate_rows:
-        table.note = ("'prior, gate off': the same fold detectors as the prior rows, evaluated "
-                      "without the gating (AcfOptions.gate), so the two rows show what the "
-                      "gate adds to the layout channels.")
+        notes.insert(0, "'prior, gate off': the same fold detectors as the prior rows, "
+                        "evaluated without the gating (AcfOptions.gate), so the two rows show "
+                        "what the gate adds to the layout channels.")
+    table.note = " ".join(n for n in notes if n) or table.note
     return [table]
 
 
