@@ -474,8 +474,8 @@ def recover_confidences(image: np.ndarray, *, model: Any = None,
         except ImportError as e:  # pragma: no cover - depends on the layout package
             raise WorkbenchError("the overlay and prior modes need workbench.layout.recover; "
                                  "pass layout= to detect() or use prior='raw'") from e
-        layout = recover(image) if model is None else recover(image, model=model)
-        conf16 = layout_confidences(layout, image.shape[:2]).astype(np.float16)
+        conf16 = layout_confidences(recover(image, model=model),
+                                    image.shape[:2]).astype(np.float16)
         layout_cache.save(key, conf16)
         # float16 always, so results do not depend on whether the disk cache is on
         conf = conf16.astype(np.float32)
