@@ -93,11 +93,20 @@ def test_velocity_mode_wheel_turns_with_first_order_lag(motors, hw):
     PH.write1ByteTxRx(port, 1, 64, 1)
     PH.write4ByteTxRx(port, 1, 104, 200)
     assert hw.wait_until(lambda: PH.read4ByteTxRx(port, 1, 128)[0] >= 198, 1.0)
+    t0a = time.monotonic()
     p0 = PH.read4ByteTxRx(port, 1, 132)[0]
+    t0b = time.monotonic()
     time.sleep(0.2)
+    t1a = time.monotonic()
     p1 = PH.read4ByteTxRx(port, 1, 132)[0]
-    # 200 units * 0.229 rpm / 60 * 4096 ticks = 3126.6 ticks/s -> ~625 in 0.2 s
-    assert 450 < p1 - p0 < 800
+    t1b = time.monotonic()
+    # 200 units * 0.229 rpm / 60 * 4096 ticks = 3126.6 ticks/s -> ~625 in 0.2 s. The
+    # emulator integrates wall-clock time and answers each read somewhere inside its
+    # round trip, so the ticks lie between the rate times the shortest and the longest
+    # span the two answers can be apart (a loaded machine stretches the sleep: 867
+    # ticks were counted once, 0.28 s).
+    rate = 200 * 0.229 / 60 * 4096
+    assert 0.85 * rate * (t1a - t0b) < p1 - p0 < 1.15 * rate * (t1b - t0a)
 
 
 def test_wheel_model_matches_the_exponential_step_response():
