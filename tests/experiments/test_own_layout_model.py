@@ -93,29 +93,22 @@ def fake_recover(monkeypatch):
     _CACHE.clear()
 
 
-TINY = dict(
-    train="synth:doors?n=5&seed=0&width=160&height=120&visibility=full",
-    test="synth:doors?n=2&seed=1000&width=160&height=120&visibility=full",
-    classes=["door"], prior="prior",
-    acf={"n_weak": [4, 8], "n_neg": 40, "n_acc_neg": 80, "n_jitter": 0, "casc_recall": None,
-         "thin_stretch": None},
-)
-
-
-def test_the_task_trains_and_tests_with_the_pinned_model(fake_recover, own_file, tmp_path):
+def test_the_task_trains_and_tests_with_the_pinned_model(fake_recover, own_file, tmp_path,
+                                                        tiny_prior_task):
     pin = pin_layout_model(own_file)
-    out = train_and_evaluate(**TINY, layout_model=pin)
+    out = train_and_evaluate(**tiny_prior_task, layout_model=pin)
     assert fake_recover and all(m is not None for m in fake_recover)
     assert {model_fingerprint(m) for m in fake_recover} == {pin["fingerprint"]}
     assert out["layout_model"]["source"] == "own"
     assert out["layout_model"]["fingerprint"] == pin["fingerprint"]
-    assert "layout_model" not in train_and_evaluate(**{**TINY, "prior": "raw"})
+    assert "layout_model" not in train_and_evaluate(**{**tiny_prior_task, "prior": "raw"})
 
     layout_cache.set_directory(tmp_path / "layouts")
     try:
         fake_recover.clear()
         _CACHE.clear()
-        res = recover_layouts(spec=TINY["test"], indices=[0, 1], layout_model=pin)
+        res = recover_layouts(spec=tiny_prior_task["test"], indices=[0, 1],
+                              layout_model=pin)
         assert res["n_images"] == 2 and len(fake_recover) == 2
         assert all(model_fingerprint(m) == pin["fingerprint"] for m in fake_recover)
     finally:

@@ -47,16 +47,8 @@ def test_annotated_layout_is_none_without_a_label_map_fields_or_polygons():
     assert annotated_layout(Annotation("c.png", 4, 4, layout=LayoutAnnotation())) is None
 
 
-TINY = dict(
-    train="synth:doors?n=6&seed=0&width=160&height=120&visibility=full",
-    test="synth:doors?n=3&seed=1000&width=160&height=120&visibility=full",
-    classes=["door"], prior="prior",
-    acf={"n_weak": [4, 8], "n_neg": 40, "n_acc_neg": 80, "n_jitter": 0, "casc_recall": None,
-         "thin_stretch": None},
-)
-
-
-def test_a_true_layout_task_recovers_no_layout_in_training_or_test(monkeypatch):
+def test_a_true_layout_task_recovers_no_layout_in_training_or_test(monkeypatch,
+                                                                  tiny_prior_task):
     import workbench.acf.detect as detect
     import workbench.acf.train as train
     from workbench.experiments.detection import train_and_evaluate
@@ -66,30 +58,31 @@ def test_a_true_layout_task_recovers_no_layout_in_training_or_test(monkeypatch):
 
     monkeypatch.setattr(train, "recover_confidences", refuse)
     monkeypatch.setattr(detect, "recover_confidences", refuse)
-    out = train_and_evaluate(**TINY, layouts="annotation")
+    out = train_and_evaluate(**tiny_prior_task, layouts="annotation")
     assert out["layouts"] == "annotation" and out["n_test_images"] == 3
     assert out["per_class"]["door"]["n_images"] == 3
     # prior mode also evaluates the same detector without its gate (the report's finding)
     ungated = out["ungated"]["per_class"]["door"]
     assert ungated["n_images"] == 3 and "matches" in ungated
     assert ungated["n_det"] >= out["per_class"]["door"]["n_det"]  # the gate only removes
-    off = train_and_evaluate(**{**TINY, "acf": {**TINY["acf"], "gate": False}},
+    acf = {**tiny_prior_task["acf"], "gate": False}
+    off = train_and_evaluate(**{**tiny_prior_task, "acf": acf},
                              layouts="annotation")
     assert "ungated" not in off
     with pytest.raises(AssertionError, match="recovered"):  # the default does recover
-        train_and_evaluate(**TINY)
+        train_and_evaluate(**tiny_prior_task)
 
 
-def test_an_unknown_layout_source_is_refused():
+def test_an_unknown_layout_source_is_refused(tiny_prior_task):
     from workbench.experiments.detection import train_and_evaluate
 
     with pytest.raises(WorkbenchError, match="layouts must be 'recover' or 'annotation'"):
-        train_and_evaluate(**TINY, layouts="truth")
+        train_and_evaluate(**tiny_prior_task, layouts="truth")
     from workbench.datasets import load
     from workbench.experiments.detection import evaluate_detector_on
 
     with pytest.raises(WorkbenchError, match="got 'exact'"):
-        evaluate_detector_on(None, load(TINY["test"]), ["door"], layouts="exact")
+        evaluate_detector_on(None, load(tiny_prior_task["test"]), ["door"], layouts="exact")
 
 
 def test_findings_say_what_true_layouts_gain_and_never_call_them_the_best_mode():
