@@ -195,6 +195,11 @@ def test_train_detector_cli_layout_model(fake_recover, own_model, tmp_path, caps
     assert f" --layout-model {lm}" in det.metadata["command"]
     assert fake_recover and all(m is not None for m in fake_recover)
     capsys.readouterr()
+    assert main(["evaluate-detector", "--model", str(out) + ".npz", "--data",
+                 "synth:doors?n=2&seed=1000&width=160&height=120&visibility=full",
+                 "--json"]) == 0
+    said = json.loads(capsys.readouterr().out)["layout_model"]
+    assert said["source"] == "own" and said["fingerprint"] == model_fingerprint(own_model)
     assert main(["train-detector", "--data", data, "--classes", "door", "--layout-model",
                  str(lm), "--out", str(tmp_path / "raw")]) == 2
     assert "--layout-model needs --prior overlay or prior" in capsys.readouterr().err

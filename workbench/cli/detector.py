@@ -366,6 +366,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         doc = {"model": args.model or "default", "data": args.data, "n_images": len(data),
                "classes": rows}
+        if det.prior != "raw":  # which layout model recovered the layouts
+            doc["layout_model"] = det.metadata.get("layout_model")
         if comparison is not None:
             doc["against"] = comparison
         print(json.dumps(doc, indent=1))
