@@ -38,6 +38,7 @@ import numpy as np
 from workbench.acf.boosting import BoostedTrees, train_boosted
 from workbench.acf.channels import compute_channels, conv_tri
 from workbench.acf.detect import Detector, ShapeModel, nms, scan_pyramid
+from workbench.acf.layout_cache import layout_model_fingerprint
 from workbench.acf.ldcf import (
     context_cells,
     decorrelate_window,
@@ -543,15 +544,6 @@ def train_detector(
     return detector
 
 
-def _layout_key(model: Any) -> str:
-    """Which layout model a detector recovers with (its fingerprint; "" the shipped one)."""
-    if model is None:
-        return ""
-    from workbench.acf.layout_cache import layout_model_fingerprint
-
-    return layout_model_fingerprint(model)
-
-
 def _layout_model(model: Any, prior: str) -> Any:
     """The LayoutModel to train with: None (the shipped one), a model, or a path to load."""
     if model is None:
@@ -609,7 +601,8 @@ def pooled_detector(members: Sequence[Detector]) -> Detector:
                 or m.options.channels != first.options.channels
                 or m.options.vp_lines != first.options.vp_lines or m.filters is not None
                 or first.filters is not None
-                or _layout_key(m.layout_model) != _layout_key(first.layout_model)):
+                or layout_model_fingerprint(m.layout_model)
+                != layout_model_fingerprint(first.layout_model)):
             raise WorkbenchError(
                 f"ensemble members must share classes, layout mode, layout model and channels "
                 f"(no LDCF "

@@ -235,9 +235,10 @@ def load_pinned_layout_model(pinned: dict[str, str] | None) -> Any:
     from workbench.layout.model_io import load_model, model_fingerprint
 
     model = load_model(pinned["path"])
-    if model_fingerprint(model) != pinned["fingerprint"]:
+    found = model_fingerprint(model)
+    if found != pinned["fingerprint"]:
         raise WorkbenchError(f"the layout model changed since this run was planned (fingerprint "
-                             f"{model_fingerprint(model)}, planned {pinned['fingerprint']}); "
+                             f"{found}, planned {pinned['fingerprint']}); "
                              f"start the run again", path=pinned["path"])
     return model
 

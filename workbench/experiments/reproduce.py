@@ -361,7 +361,7 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
         notes.insert(0, "'prior, gate off': the same fold detectors as the prior rows, "
                         "evaluated without the gating (AcfOptions.gate), so the two rows show "
                         "what the gate adds to the layout channels.")
-    table.note = " ".join(n for n in notes if n) or table.note
+    table.note = " ".join(n for n in notes if n)
     return [table]
 
 
