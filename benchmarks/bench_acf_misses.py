@@ -30,7 +30,7 @@ from workbench.acf.evaluate import evaluation_boxes
 from workbench.acf.regression import clip_boxes
 from workbench.acf.train import box_iou
 from workbench.datasets import load
-from workbench.experiments.chapter6 import kfold_indices
+from workbench.datasets.folds import dataset_folds
 from workbench.imageio import write_image
 
 
@@ -86,7 +86,7 @@ def main() -> None:
     ds = load(args.spec)
     if args.fold:
         k, n = (int(v) for v in args.fold.split("/"))
-        ds = ds.subset(kfold_indices(len(ds), n, 0)[k][1])
+        ds = ds.subset(dataset_folds(ds, n, 0)[k][1])
 
     def thr_of(m):
         t = np.full(m.trees.n_weak, o.casc_thr, np.float32)

@@ -1,11 +1,12 @@
 """Cross-validated AP of an ACF detector on a real data set, with option overrides.
 
-Trains one detector per fold (the reproduction's shuffled k-fold split,
-:func:`workbench.experiments.chapter6.kfold_indices`) and prints per fold and on
-average: VOC AP, LAMR, maximum recall at IoU 0.5 and the training time. Options
-are :class:`workbench.acf.AcfOptions` fields as JSON, so a change can be measured
-against the defaults on the same folds, in the same run. ``--extra SPEC`` (repeatable) adds a
-data set (e.g. rendered doors) to every training fold. Several ``--spec`` are
+Trains one detector per fold (the reproduction's split: shuffled k-fold, or grouped
+by the specs' ``groups=`` rules, :func:`workbench.datasets.folds.split_folds`) and
+prints per fold and on average: VOC AP, LAMR, maximum recall at IoU 0.5 and the
+training time. Options are :class:`workbench.acf.AcfOptions` fields as JSON, so a
+change can be measured against the defaults on the same folds, in the same run.
+``--extra SPEC`` (repeatable) adds a data set (e.g. rendered doors) to every
+training fold. Several ``--spec`` are
 split into folds together; with their ``classes=`` each image labels only its own
 set's classes (:attr:`workbench.annotation.Annotation.labelled`).
 ``--casc-thr=-1,-3,-10`` (with ``=``: the list starts with a minus) evaluates
@@ -38,7 +39,7 @@ import numpy as np
 
 from workbench.acf import layout_cache, load_detector, train_detector
 from workbench.datasets import concat, load
-from workbench.experiments.chapter6 import kfold_indices
+from workbench.datasets.folds import combined_groups, split_folds
 from workbench.experiments.detection import acf_options, evaluate_detector_on
 
 DATA = Path(os.environ.get("SCENE_WORKBENCH_DATA")
@@ -89,7 +90,8 @@ def main() -> None:
     warnings.simplefilter("ignore")
     classes = args.classes.split(",")
     specs = args.spec or [f"yolo:{DATA}/doordetect?classes=door&strict=0"]
-    ds = concat([load(s) for s in specs])
+    parts = [load(s) for s in specs]
+    ds, groups = concat(parts), combined_groups(parts)
     extra = concat([load(s) for s in args.extra]) if args.extra else None
     options = acf_options(json.loads(args.acf))
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
@@ -103,7 +105,7 @@ def main() -> None:
         # the entries are float16 either way, so no figure changes
         layouts = tempfile.TemporaryDirectory(prefix="bench-acf-real-layouts-")
         layout_cache.set_directory(layouts.name)
-    for k, (tr, te) in enumerate(kfold_indices(len(ds), args.folds, args.seed)):
+    for k, (tr, te) in enumerate(split_folds(len(ds), args.folds, args.seed, groups)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
         t0 = time.perf_counter()
         if args.load_models:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from workbench.annotation import Annotation, Sample
+from workbench.datasets.folds import GroupRule
 from workbench.errors import WorkbenchError
 
 __all__ = ["Dataset", "ListDataset", "concat", "labelling_only"]
@@ -27,9 +28,13 @@ class Dataset(Sequence[Sample]):
     ----------
     name : str
         The spec string or folder it came from (for reports and provenance).
+    group_rule : GroupRule or None
+        Which images belong together in cross-validation (the spec's ``groups=``
+        option, :mod:`workbench.datasets.folds`); None: every image on its own.
     """
 
     name: str = "dataset"
+    group_rule: GroupRule | None = None
 
     def __len__(self) -> int:  # pragma: no cover - abstract
         raise NotImplementedError

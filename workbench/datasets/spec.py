@@ -31,7 +31,10 @@ Options every labelled box format takes:
     ``1`` (default): an empty box or one outside the image is an error naming the
     file and line; ``0``: such boxes are dropped with a warning.
 
-and every scheme takes ``limit=N`` (the first N samples). A bare path is sniffed:
+and every scheme takes ``limit=N`` (the first N samples) and ``groups=RULE``: which
+images belong together, so that cross-validation keeps them in one fold (frames of
+one walk, ``groups=gap:5`` on timestamp file names; :mod:`workbench.datasets.folds`).
+A bare path is sniffed:
 a folder with ``labels/`` is YOLO, with ``*_labels.mat`` Hedau, with
 ``cameraParameters.mat`` York Urban, with ``annotations.json`` COCO, any other
 folder of images a plain folder; a ``.json`` file is COCO (or LSUN when it says
@@ -54,6 +57,7 @@ from urllib.parse import parse_qsl
 
 from workbench.datasets._common import BoxCheck
 from workbench.datasets.base import Dataset, labelling_only
+from workbench.datasets.folds import GroupRule, parse_group_rule
 from workbench.errors import WorkbenchError
 
 __all__ = ["load", "parse_spec", "DatasetSpec", "SCHEMES", "sniff", "parse_classes"]
@@ -113,6 +117,13 @@ def _check(opts: dict[str, str]) -> BoxCheck:
 
 def _classes(opts: dict[str, str]):
     return None if "classes" not in opts else parse_classes(opts["classes"])
+
+
+def _group_rule(text: str, spec: str) -> GroupRule:
+    try:
+        return parse_group_rule(text)
+    except WorkbenchError as e:
+        raise WorkbenchError(f"option 'groups' of {spec!r}: {e}") from None
 
 
 def _value(v: str) -> Any:
@@ -288,13 +299,14 @@ def load(spec: str) -> Dataset:
     loader, allowed = _LOADERS[s.scheme]
     opts = dict(s.options)
     limit = opts.pop("limit", None)
+    group_rule = _group_rule(opts.pop("groups"), spec) if "groups" in opts else None
     if allowed is not None:
         for k in opts:
             if k not in allowed:
-                hint = difflib.get_close_matches(k, list(allowed) + ["limit"], n=1)
+                hint = difflib.get_close_matches(k, list(allowed) + ["limit", "groups"], n=1)
                 did = f"; did you mean {hint[0]!r}?" if hint else ""
                 raise WorkbenchError(f"unknown option {k!r} for {s.scheme}: data sets; it takes "
-                                     f"{', '.join(list(allowed) + ['limit'])}{did}")
+                                     f"{', '.join(list(allowed) + ['limit', 'groups'])}{did}")
     location = s.location if s.scheme == "synth" else str(Path(s.location).expanduser())
     if s.scheme == "coco" and Path(location).is_dir():
         location = str(Path(location) / "annotations.json")
@@ -318,4 +330,5 @@ def load(spec: str) -> Dataset:
         ds.name = spec
     except AttributeError:  # pragma: no cover - a loader with a read-only name
         pass
+    ds.group_rule = group_rule
     return ds

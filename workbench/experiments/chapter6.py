@@ -22,8 +22,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import numpy as np
-
+from workbench.datasets.folds import dataset_folds, kfold_indices
 from workbench.errors import WorkbenchError
 from workbench.experiments.detection import (
     LAYOUT_PRIORS,
@@ -85,7 +84,8 @@ class ReproduceOptions:
     real : tuple of str
         Dataset specs of real data for the ``real_data`` experiment.
     folds : int
-        Cross-validation folds for real data.
+        Cross-validation folds for real data: shuffled, or grouped by a spec's
+        ``groups=`` rule (frames of one walk in one fold; :mod:`workbench.datasets.folds`).
     width, height : int
         Size of the synthetic images (the thesis's 640 x 480; quick runs use half).
     acf : dict
@@ -155,14 +155,6 @@ def _synth(preset: str, n: int, seed: int, o: ReproduceOptions, **extra: Any) ->
     return f"synth:{preset}?{q}"
 
 
-def kfold_indices(n: int, folds: int, seed: int) -> list[tuple[list[int], list[int]]]:
-    """Shuffled k-fold splits ``(train, test)`` of ``range(n)``."""
-    order = np.random.default_rng(seed).permutation(n)
-    parts = np.array_split(order, folds)
-    return [(sorted(int(i) for j, p in enumerate(parts) if j != k for i in p),
-             sorted(int(i) for i in parts[k])) for k in range(folds)]
-
-
 def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
     """Task lists per experiment: ``{experiment: [(row name, Task), ...]}``."""
     s, acf, seed, test_seed = o.sizes, dict(o.acf), o.seed, o.seed + 1000
@@ -222,7 +214,7 @@ def build_tasks(o: ReproduceOptions) -> dict[str, list[tuple[str, Task]]]:
             classes = ds.classes
             if not classes:
                 raise WorkbenchError(f"real data set {spec!r} has no labelled boxes")
-            for k, (tr, te) in enumerate(kfold_indices(n, o.folds, seed)):
+            for k, (tr, te) in enumerate(dataset_folds(ds, o.folds, seed, n=n)):
                 for prior in PRIORS:
                     rows.append((f"{spec}/{prior}/fold{k}", Task(
                         "detect", train_and_evaluate,
