@@ -132,3 +132,44 @@ def test_nms_max_keep_is_the_head_of_the_full_run(n, k, seed):
     b = np.c_[r.uniform(0, 200, (n, 2)), r.uniform(5, 60, (n, 2))]
     s = r.random(n)
     np.testing.assert_array_equal(nms(b, s, max_keep=k), nms(b, s)[:k])
+
+
+def test_rotation_turns_the_patch_about_the_box_and_boxes_the_turned_box():
+    from workbench.acf.shapes import ShapeSpec
+    from workbench.acf.train import _turned_about_box
+
+    spec = ShapeSpec("sign", 2.0, (20, 40), (28, 56))
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (120, 160, 3), np.uint8)
+    extra = rng.random((120, 160, 2)).astype(np.float32)
+    box = (60.0, 50.0, 40.0, 20.0)  # centre (80, 60)
+    patch, ex, turned = _turned_about_box(img, extra, box, spec, 90.0)
+    # a quarter turn swaps the box's sides and keeps its centre in the patch's middle
+    np.testing.assert_allclose(turned[2:], (20.0, 40.0), atol=1e-9)
+    r = patch.shape[0] / 2
+    np.testing.assert_allclose((turned[0] + turned[2] / 2, turned[1] + turned[3] / 2), (r, r))
+    assert ex.shape == patch.shape[:2] + (2,) and patch.shape[0] == patch.shape[1]
+    # the pixels: the unturned patch turned by np.rot90 (counter-clockwise, as OpenCV)
+    still, _, same = _turned_about_box(img, None, box, spec, 0.0)
+    assert same == (r - 20.0, r - 10.0, 40.0, 20.0)
+    inner = slice(int(r) - 15, int(r) + 15)
+    np.testing.assert_array_equal(patch[inner, inner], np.rot90(still)[inner, inner])
+    # half a right angle: a square's box grows by sqrt(2)
+    _, _, diag = _turned_about_box(img, None, (70.0, 50.0, 20.0, 20.0), spec, 45.0)
+    np.testing.assert_allclose(diag[2:], (20 * np.sqrt(2),) * 2)
+    with pytest.raises(WorkbenchError, match="jitter_rotate"):
+        AcfOptions(jitter_rotate=-5)
+
+
+def test_rotated_positives_train_a_detector(toy_train, fast_options):
+    from dataclasses import replace
+
+    from workbench.acf import train_detector
+
+    det = train_detector(toy_train, classes=["door"], progress=False, rng=0,
+                         options=replace(fast_options, n_jitter=2, jitter_rotate=30.0))
+    assert det.options.jitter_rotate == 30.0
+    assert options_from_dict(det.options.to_dict()).jitter_rotate == 30.0
+    old = AcfOptions().to_dict()
+    del old["jitter_rotate"]  # a model file written before the option: no rotation
+    assert options_from_dict(old).jitter_rotate == 0.0

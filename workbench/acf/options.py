@@ -215,6 +215,12 @@ class AcfOptions:
         other (``a = jitter_shear``), as a plate or sign on a wall seen at an angle
         fills its box; e.g. 0.3. Not measurably better on rendered signs
         (docs/acf.md, "Recall of signs and text plates").
+    jitter_rotate : float
+        In-plane rotation of the jittered positives, in degrees (0 = off, the
+        default): each of the ``n_jitter`` crops is the image turned by ``U(-a, a)``
+        about the box centre, its box the axis-aligned box around the turned one
+        (how such boxes are labelled), for cameras that roll, as a hand-held phone
+        or a robot on a ramp does; e.g. 45.
     min_box_px : float
         Boxes with width or height under this are skipped (8), with a warning.
     nms_overlap : float
@@ -336,6 +342,7 @@ class AcfOptions:
     jitter: float = 0.05
     photometric: float = 0.0
     jitter_shear: float = 0.0
+    jitter_rotate: float = 0.0
     min_box_px: float = 8.0
     nms_overlap: float = 0.65
     max_detections: int = 100
@@ -404,6 +411,8 @@ class AcfOptions:
                "n_jitter must be >= 0 and jitter in [0, 0.5)", (self.n_jitter, self.jitter))
         _check(0 <= self.jitter_shear < 0.9, "jitter_shear must be in [0, 0.9)",
                self.jitter_shear)
+        _check(0 <= self.jitter_rotate <= 180, "jitter_rotate must be in [0, 180] degrees",
+               self.jitter_rotate)
         _check(0 <= self.photometric <= 1, "photometric must be in [0, 1]", self.photometric)
         _check(2 <= self.n_bins <= 256, "n_bins must be in 2..256", self.n_bins)
         _check(self.n_neg >= 1 and self.n_acc_neg >= self.n_neg,

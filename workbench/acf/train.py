@@ -106,6 +106,7 @@ def crop_window(
     photometric: tuple[float, float, np.ndarray] | None = None,
     shear: float = 0.0,
     filters: np.ndarray | None = None,
+    rotate: float = 0.0,
 ) -> np.ndarray:
     """Channels of a box cropped with context to the model window (a positive).
 
@@ -120,6 +121,9 @@ def crop_window(
     one side to the other: how a plate or sign on a wall seen at an angle fills its
     bounding box (``AcfOptions.jitter_shear``).
 
+    ``rotate`` (degrees) first turns the image about the box centre and takes the
+    axis-aligned box around the turned box (``AcfOptions.jitter_rotate``).
+
     ``filters`` (the detector's learned LDCF filters, :mod:`workbench.acf.ldcf`) crops
     :func:`~workbench.acf.ldcf.context_cells` more cells on each side, computes the
     channels of the larger crop, filters and downsamples them and keeps the window's
@@ -132,6 +136,8 @@ def crop_window(
     ``(C * n_filter, h / 2, w / 2)``)
     """
     o = options or AcfOptions()
+    if rotate:
+        image, extra, box_xywh = _turned_about_box(image, extra, box_xywh, spec, rotate)
     if filters is None:
         chns = _crop_channels(image, box_xywh, spec, extra, o, flip, photometric, shear)
         return np.ascontiguousarray(chns, np.float32).ravel()
@@ -145,6 +151,39 @@ def crop_window(
                                       spec.model_ds_pad[1] + 2 * m * sh))
     chns = _crop_channels(image, box_xywh, big, extra, o, flip, photometric, shear)
     return decorrelate_window(np.ascontiguousarray(chns, np.float32), filters, m).ravel()
+
+
+def _turned_about_box(image: np.ndarray, extra: np.ndarray | None, box_xywh: Sequence[float],
+                      spec: ShapeSpec, degrees: float
+                      ) -> tuple[np.ndarray, np.ndarray | None, tuple[float, ...]]:
+    """The patch around a box turned by ``degrees`` about its centre, and the box in it.
+
+    The box returned is the axis-aligned box around the turned box. The patch is
+    square, centred on the box, large enough for the padded window of
+    :func:`crop_window` (and its LDCF context) around that box; outside the image
+    the border is replicated.
+    """
+    x, y, w, h = (float(v) for v in box_xywh)
+    t = np.deg2rad(degrees)
+    c, s = abs(np.cos(t)), abs(np.sin(t))
+    w2, h2 = w * c + h * s, w * s + h * c
+    pad = max(spec.model_ds_pad[0] / spec.model_ds[0], spec.model_ds_pad[1] / spec.model_ds[1])
+    # the padded window of the new box, at the model's aspect, plus LDCF context
+    reach = 1.5 * pad * np.sqrt(w2 * h2) * max(np.sqrt(spec.aspect), 1 / np.sqrt(spec.aspect))
+    r = int(np.ceil(reach + 2))
+    cx, cy = x + w / 2, y + h / 2
+    x0, y0 = int(np.floor(cx)) - r, int(np.floor(cy)) - r
+    # OpenCV's pixel i has its centre at i, a box's pixel i spans [i, i + 1)
+    rot = cv2.getRotationMatrix2D((cx - x0 - 0.5, cy - y0 - 0.5), float(degrees), 1.0)
+
+    def turn(a: np.ndarray) -> np.ndarray:
+        patch = _cut(a, x0, y0, x0 + 2 * r, y0 + 2 * r)
+        out = cv2.warpAffine(patch, rot, (2 * r, 2 * r), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE)
+        return out.reshape(out.shape[:2] + patch.shape[2:])
+
+    box = (cx - x0 - w2 / 2, cy - y0 - h2 / 2, w2, h2)
+    return turn(image), None if extra is None else turn(extra), box
 
 
 def _crop_channels(image: np.ndarray, box_xywh: Sequence[float], spec: ShapeSpec,
@@ -734,9 +773,11 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
                               else None)
                         sh = (float(r.uniform(-opts.jitter_shear, opts.jitter_shear))
                               if opts.jitter_shear > 0 else 0.0)
+                        rot = (float(r.uniform(-opts.jitter_rotate, opts.jitter_rotate))
+                               if opts.jitter_rotate > 0 else 0.0)
                         out.append((k, crop_window(img, jb, specs[k], extra=ex, options=opts,
                                                    flip=fl, photometric=pm, shear=sh,
-                                                   filters=filters)))
+                                                   filters=filters, rotate=rot)))
         return out
 
     for res in _progress(images.map(positives, with_pos), len(with_pos), "positives", progress):

@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "doors, docs/acf.md; N times the training and scan time)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
+    t.add_argument("--jitter-rotate", type=float, default=0.0, metavar="DEG",
+                   help="turn each jittered positive by up to DEG degrees in the image plane, "
+                        "for cameras that roll (hand-held, e.g. 90; default 0: off)")
     t.add_argument("--casc-recall", default=None, metavar="R|none",
                    help="fit a soft-cascade rejection trace keeping this fraction of the "
                         "training boxes (multiple-instance pruning, docs/acf.md; default "
@@ -190,7 +193,7 @@ def run_train(args: argparse.Namespace) -> int:
     opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
-                      photometric=args.photometric,
+                      photometric=args.photometric, jitter_rotate=args.jitter_rotate,
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
                       n_ensemble=base.n_ensemble if args.n_ensemble is None else args.n_ensemble,
                       casc_recall=casc_recall, filters=filters,
@@ -231,6 +234,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --n-ensemble {args.n_ensemble}"
     if args.photometric:
         extra += f" --photometric {args.photometric:g}"
+    if args.jitter_rotate:
+        extra += f" --jitter-rotate {args.jitter_rotate:g}"
     if args.casc_recall is not None:
         extra += f" --casc-recall {casc_recall if casc_recall is not None else 'none'}"
     if filters is not None:

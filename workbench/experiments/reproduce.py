@@ -356,13 +356,31 @@ def _real_section(rows: dict[str, Any]) -> list[Any]:
         for name, results in versions:
             classes = sorted({c for r in results for c in r.get("per_class", {})})
             table.rows += [[spec, name, cls, *_fold_stats(results, cls), n] for cls in classes]
-    notes = [_layout_model_note(rows)]
+    notes = [_folds_note([spec for spec, _ in groups]), _layout_model_note(rows)]
     if gate_rows:
         notes.insert(0, "'prior, gate off': the same fold detectors as the prior rows, "
                         "evaluated without the gating (AcfOptions.gate), so the two rows show "
                         "what the gate adds to the layout channels.")
     table.note = " ".join(n for n in notes if n)
     return [table]
+
+
+def _folds_note(specs: list[str]) -> str:
+    """How the real data were split: shuffled k-fold, or grouped by a spec's ``groups=``."""
+    from urllib.parse import parse_qsl
+
+    rules = {}
+    for spec in dict.fromkeys(specs):  # the specs loaded already: read the option alone
+        rule = dict(parse_qsl(spec.partition("?")[2])).get("groups", "none")
+        if rule != "none":
+            rules[spec] = rule
+    if not rules:
+        return ("Folds: shuffled k-fold over the images (no data set gives a groups= rule, "
+                "so frames of one sequence can fall on both sides of a split).")
+    named = ", ".join(f"{spec} by groups={rule}" for spec, rule in rules.items())
+    return (f"Folds: grouped for {named}: every group of related images lies in one fold, so "
+            "no test image has a near copy among its fold's training images "
+            "(workbench.datasets.folds); other data sets shuffled k-fold.")
 
 
 def _fold_stats(results: list[dict[str, Any]], cls: str) -> list[float | None]:
