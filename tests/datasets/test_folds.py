@@ -167,3 +167,13 @@ def test_the_reproduction_splits_real_data_by_its_groups(tmp_path):
     for te in tests:
         rest = set(range(len(stamps))) - set(te)
         assert not {group[i] for i in te} & {group[i] for i in rest}
+
+
+def test_the_summary_counts_the_groups(tmp_path):
+    from workbench.datasets.summary import summarize
+
+    path = _timestamp_csv(tmp_path, [1.0, 2.0, 3.0, 30.0])
+    s = summarize(load(f"csv:{path}?groups=gap:5"))
+    assert s.groups == {"rule": "gap:5", "n": 2, "smallest": 1, "largest": 3}
+    assert any(line.startswith("groups     2 by gap:5 (1 to 3 images") for line in s.lines())
+    assert summarize(load(f"csv:{path}")).groups == {}

@@ -10,6 +10,7 @@ import numpy as np
 
 from workbench.annotation import BOX_FACES, FACE_CODES, FACES
 from workbench.datasets.base import Dataset
+from workbench.datasets.folds import dataset_groups
 
 __all__ = ["DatasetSummary", "summarize"]
 
@@ -43,6 +44,9 @@ class DatasetSummary:
         Image sizes ``WxH`` and how many images have each (the 5 most common).
     tags : dict[str, int]
         Scene tags.
+    groups : dict[str, Any]
+        With a ``groups=`` rule (cross-validation groups): the rule, how many groups
+        and their smallest and largest size in images; empty otherwise.
     """
 
     name: str
@@ -58,6 +62,7 @@ class DatasetSummary:
     room_types: dict[str, int] = field(default_factory=dict)
     sizes: dict[str, int] = field(default_factory=dict)
     tags: dict[str, int] = field(default_factory=dict)
+    groups: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -69,6 +74,10 @@ class DatasetSummary:
             out.append("sizes      " + ", ".join(f"{k} ({v})" for k, v in self.sizes.items()))
         if self.tags:
             out.append("tags       " + ", ".join(f"{k} {v}" for k, v in self.tags.items()))
+        if self.groups:
+            g = self.groups
+            out.append(f"groups     {g['n']} by {g['rule']} ({g['smallest']} to {g['largest']} "
+                       "images each; cross-validation keeps each in one fold)")
         out.append(f"boxes      {self.n_boxes}" + (f" (+{self.n_ignore} ignore regions)"
                                                    if self.n_ignore else ""))
         for c, n in self.classes.items():
@@ -137,6 +146,11 @@ def summarize(dataset: Dataset) -> DatasetSummary:
                 if share > 0:
                     visible.add(f)
         faces.update(f for f in FACES if f in visible)
+    keys = dataset_groups(dataset)
+    sizes_of = Counter(keys or [])
+    groups = {} if keys is None else {
+        "rule": str(dataset.group_rule), "n": len(sizes_of),
+        "smallest": min(sizes_of.values(), default=0), "largest": max(sizes_of.values(), default=0)}
     return DatasetSummary(
         name=dataset.name, n_images=len(anns), n_boxes=sum(classes.values()),
         classes=dict(sorted(classes.items())),
@@ -147,4 +161,4 @@ def summarize(dataset: Dataset) -> DatasetSummary:
                and faces[f]},
         face_pixels={f: float(np.mean(v)) for f, v in pix.items() if v},
         n_vp=n_vp, room_types=dict(sorted(types.items(), key=lambda kv: int(kv[0]))),
-        sizes=dict(sizes.most_common(5)), tags=dict(tags.most_common()))
+        sizes=dict(sizes.most_common(5)), tags=dict(tags.most_common()), groups=groups)
