@@ -66,6 +66,7 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
 @pytest.mark.parametrize("flag, value, message", [
     ("--stages", "9", "--stages must be in 1..4"),
     ("--photometric", "2", "photometric"),
+    ("--jitter-rotate", "-10", "jitter_rotate must be in [0, 180] degrees"),
     ("--n-jitter", "-1", "n_jitter must be >= 0"),
     ("--tree-depth", "9", "tree_depth must be in 1..6"),
     ("--n-ensemble", "0", "n_ensemble must be an integer in 1..16"),
@@ -95,10 +96,12 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
                  "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
-                 "--n-jitter", "2", "--tree-depth", "3", "--n-ensemble", "2",
+                 "--jitter-rotate", "30", "--n-jitter", "2", "--tree-depth", "3",
+                 "--n-ensemble", "2",
                  "--thin-stretch", "3", "--thin-images", "all", "--out", str(model)]) == 0
     det = load_detector(str(model) + ".npz")
     assert det.options.photometric == 0.2 and det.options.casc_recall == 0.9
+    assert det.options.jitter_rotate == 30.0 and "--jitter-rotate 30" in det.metadata["command"]
     assert det.options.n_jitter == 2 and det.options.tree_depth == 3
     assert det.options.n_ensemble == 2 and len(det.metadata["ensemble"]) == 2
     assert all(m.trees.fids.shape[1] == 7 for m in det.models)

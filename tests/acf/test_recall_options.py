@@ -173,3 +173,21 @@ def test_rotated_positives_train_a_detector(toy_train, fast_options):
     old = AcfOptions().to_dict()
     del old["jitter_rotate"]  # a model file written before the option: no rotation
     assert options_from_dict(old).jitter_rotate == 0.0
+
+
+def test_a_rotated_crop_is_the_crop_of_the_turned_image():
+    from workbench.acf.shapes import ShapeSpec
+    from workbench.acf.train import crop_window
+
+    spec = ShapeSpec("sign", 1.0, (32, 32), (48, 48))
+    rng = np.random.default_rng(1)
+    img = np.repeat(np.repeat(rng.integers(0, 255, (30, 40, 3), np.uint8), 4, 0), 4, 1)
+    x, y, w, h = 60.0, 40.0, 36.0, 36.0
+    turned = np.ascontiguousarray(np.rot90(img))  # counter-clockwise, as a positive angle
+    width = img.shape[1]
+    a = crop_window(img, (x, y, w, h), spec, rotate=90.0).reshape(-1, 12, 12)
+    b = crop_window(turned, (y, width - x - w, h, w), spec).reshape(-1, 12, 12)
+    luv = slice(0, 3)
+    np.testing.assert_allclose(a[luv], b[luv], atol=0.02)
+    assert np.abs(crop_window(img, (x, y, w, h), spec).reshape(-1, 12, 12)[luv]
+                  - b[luv]).max() > 0.1

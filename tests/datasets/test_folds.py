@@ -177,3 +177,22 @@ def test_the_summary_counts_the_groups(tmp_path):
     assert s.groups == {"rule": "gap:5", "n": 2, "smallest": 1, "largest": 3}
     assert any(line.startswith("groups     2 by gap:5 (1 to 3 images") for line in s.lines())
     assert summarize(load(f"csv:{path}")).groups == {}
+
+
+def test_too_few_groups_for_the_folds_name_the_data_set(tmp_path):
+    path = _timestamp_csv(tmp_path, [1.0, 2.0, 3.0, 30.0])
+    with pytest.raises(WorkbenchError, match=r"cannot split 'csv:.*' into folds: 3 folds need "
+                                             r"at least 3 groups of images, but the group rule "
+                                             r"finds 2 in 4 images"):
+        dataset_folds(load(f"csv:{path}?groups=gap:5"), 3, 0)
+
+
+def test_the_reproduction_refuses_too_few_groups_before_anything_runs(tmp_path, capsys):
+    from workbench.cli import main
+
+    path = _timestamp_csv(tmp_path, [1.0, 2.0, 3.0, 30.0])
+    out = tmp_path / "out"
+    assert main(["reproduce", "--quick", "--experiment", "real_data", "--out", str(out),
+                 "--data-real", f"csv:{path}?groups=gap:5", "--folds", "3"]) == 2
+    assert "3 folds need at least 3 groups" in capsys.readouterr().err
+    assert not (out / "report.md").exists()

@@ -233,4 +233,7 @@ def dataset_folds(dataset: Dataset, folds: int, seed: int, *, n: int | None = No
     otherwise.
     """
     n = len(dataset) if n is None else n
-    return split_folds(n, folds, seed, dataset_groups(dataset, n))
+    try:
+        return split_folds(n, folds, seed, dataset_groups(dataset, n))
+    except WorkbenchError as e:
+        raise WorkbenchError(f"cannot split {dataset.name!r} into folds: {e}") from None
