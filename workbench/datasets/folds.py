@@ -86,8 +86,8 @@ def parse_group_rule(text: str) -> GroupRule:
     Raises
     ------
     WorkbenchError
-        For an unknown rule, a gap that is not a positive number, or a pattern
-        that does not compile; the message lists the rules.
+        For an unknown rule (the message lists the known ones), a gap that is not
+        a positive number, or a pattern that is empty or does not compile.
     """
     kind, sep, arg = str(text).strip().partition(":")
     known = ", ".join(RULES)
