@@ -196,3 +196,18 @@ def test_the_reproduction_refuses_too_few_groups_before_anything_runs(tmp_path, 
                  "--data-real", f"csv:{path}?groups=gap:5", "--folds", "3"]) == 2
     assert "3 folds need at least 3 groups" in capsys.readouterr().err
     assert not (out / "report.md").exists()
+
+
+def test_the_detector_cross_validation_keeps_groups_in_one_fold():
+    from workbench.acf import AcfOptions
+    from workbench.acf.evaluate import cross_validate_detections
+    from workbench.acf.toy import toy_dataset
+
+    ds = toy_dataset(12, classes=("door",), rng=0)
+    ds.group_rule = parse_group_rule(r"regex:toy_000(\d)")  # 0-9: ten groups, 10 and 11 apart
+    with pytest.raises(WorkbenchError, match="does not match the file name 'toy_0010.png'"):
+        cross_validate_detections(ds, classes=["door"], k=2)
+    ds.group_rule = parse_group_rule(r"regex:toy_00(\d)")  # 0-9 -> '0', 10-11 -> '1'
+    fast = AcfOptions(n_weak=(4, 8), n_neg=100, n_acc_neg=200, n_jitter=0)
+    cv = cross_validate_detections(ds, classes=["door"], k=2, options=fast, n_jobs=1)
+    assert sorted(map(sorted, (f.tolist() for f in cv.folds))) == [list(range(10)), [10, 11]]

@@ -156,7 +156,9 @@ def cross_validate_detections(dataset: Dataset, *, classes: Sequence[str], k: in
 
     Parameters
     ----------
-    dataset : Dataset, images shuffled with ``rng`` and split in ``k`` folds
+    dataset : Dataset, images shuffled with ``rng`` and split in ``k`` folds; with a
+        ``group_rule`` (the spec's ``groups=``) every group of related images lies in
+        one fold instead (:mod:`workbench.datasets.folds`)
     classes : class names
     k : number of folds
     options : AcfOptions
@@ -174,11 +176,15 @@ def cross_validate_detections(dataset: Dataset, *, classes: Sequence[str], k: in
     """
     from workbench.acf.train import train_detector
     from workbench.datasets.base import ListDataset
+    from workbench.datasets.folds import dataset_groups, group_kfold_indices
 
     if not 2 <= k <= len(dataset):
         raise WorkbenchError(f"k must be in 2..{len(dataset)}, got {k}", path=dataset.name)
-    idx = np.random.default_rng(rng).permutation(len(dataset))
-    folds = np.array_split(idx, k)
+    groups = dataset_groups(dataset)
+    if groups is None:
+        folds = np.array_split(np.random.default_rng(rng).permutation(len(dataset)), k)
+    else:
+        folds = [np.array(test, int) for _, test in group_kfold_indices(groups, k)]
     preds: list[list[Box]] = [[] for _ in range(len(dataset))]
     detectors = []
     for f in range(k):
