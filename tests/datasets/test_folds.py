@@ -211,3 +211,38 @@ def test_the_detector_cross_validation_keeps_groups_in_one_fold():
     fast = AcfOptions(n_weak=(4, 8), n_neg=100, n_acc_neg=200, n_jitter=0)
     cv = cross_validate_detections(ds, classes=["door"], k=2, options=fast, n_jobs=1)
     assert sorted(map(sorted, (f.tolist() for f in cv.folds))) == [list(range(10)), [10, 11]]
+
+
+def test_subsets_and_concatenations_keep_the_groups(tmp_path):
+    from workbench.datasets import concat
+
+    path = _timestamp_csv(tmp_path, [1.0, 2.0, 30.0, 31.0])
+    walks = load(f"csv:{path}?groups=gap:5")
+    assert walks.groups() == ["gap:0", "gap:0", "gap:1", "gap:1"]
+    # a subset keeps the parent's groups, found over all of the parent's images
+    assert walks.subset([3, 0]).groups() == ["gap:1", "gap:0"]
+    plain = _dataset(["a.png", "b.png"])
+    both = concat([walks, plain])
+    keys = both.groups()
+    assert keys[:4] == ["0/gap:0", "0/gap:0", "0/gap:1", "0/gap:1"]
+    assert len(set(keys[4:])) == 2 and not set(keys[4:]) & set(keys[:4])
+    assert concat([plain, plain]).groups() is None
+    folds = dataset_folds(both, 2, 0)
+    for _, te in folds:
+        assert not ({0, 1} & set(te) and {0, 1} - set(te))
+
+
+def test_the_box_regression_is_selected_over_groups_not_frames(tmp_path):
+    from workbench.acf import AcfOptions, train_detector
+    from workbench.acf.toy import toy_dataset
+
+    ds = toy_dataset(12, classes=("door",), rng=0)
+    fast = AcfOptions(n_weak=(4, 8), n_neg=100, n_acc_neg=200, n_jitter=0)
+    det = train_detector(ds, classes=["door"], options=fast, progress=False, rng=0, n_jobs=1)
+    assert det.metadata["box_regression"]["folds_by"] == "image"
+    ds.group_rule = parse_group_rule(r"regex:toy_00(\d)")  # two groups: too few to select
+    det = train_detector(ds, classes=["door"], options=fast, progress=False, rng=0, n_jobs=1)
+    reg = det.metadata["box_regression"]
+    assert reg["folds_by"] == "group"
+    assert all(not m["kept"] for m in reg["models"])
+    assert all(m["reason"].startswith("2 images or image groups") for m in reg["models"])

@@ -28,6 +28,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -405,8 +406,8 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
     Parameters
     ----------
     features, windows, targets : as for :func:`fit_regressor`
-    groups : (n,) int ndarray, the training image of each window (folds never
-        split an image)
+    groups : (n,) int ndarray, the training image of each window, or its image's
+        group (folds never split one)
     options : RegressionOptions (``alphas``, ``min_gain``)
 
     Returns
@@ -427,7 +428,8 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
         reg = fit_regressor(features, windows, targets, options=o)
         return reg, {"alpha": o.alpha, "kept": True}
     if n_groups < 3 or len(windows) < 16:
-        return None, {"kept": False, "reason": f"{n_groups} images, {len(windows)} windows"}
+        return None, {"kept": False, "reason": f"{n_groups} images or image groups, "
+                                               f"{len(windows)} windows"}
     x = np.asarray(features, np.float64)
     before = float(np.mean(paired_iou(windows, targets)))
     splits = list(GroupKFold(n_splits=min(3, n_groups)).split(x, groups=groups))
@@ -449,7 +451,8 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
 
 def fit_detector_regressors(detector, images, gts, indices, *,
                             options: RegressionOptions | None = None,
-                            rng: np.random.Generator | int | None = 0):
+                            rng: np.random.Generator | int | None = 0,
+                            image_groups: Sequence[str] | None = None):
     """Fit a :class:`BoxRegressor` for every aspect model of a trained detector.
 
     Parameters
@@ -461,12 +464,20 @@ def fit_detector_regressors(detector, images, gts, indices, *,
     indices : images to use (those with positives)
     options : RegressionOptions
     rng : seed or Generator
+    image_groups : sequence of str, optional
+        The group of each training image (a data set's ``groups=`` rule,
+        :func:`workbench.datasets.folds.dataset_groups`): the penalty's
+        cross-validation then never splits a group, so a regressor is kept only where
+        it gains on groups it was not fit on (frames of other walks), not on other
+        frames of the same walks. None: grouped by image.
 
     Returns
     -------
     Detector whose models carry ``regressor`` (None where fewer than 8 windows)
     """
     o = options or RegressionOptions()
+    group_of = (None if image_groups is None
+                else {key: j for j, key in enumerate(dict.fromkeys(image_groups))})
     gen = np.random.default_rng(rng)
     seeds = {int(i): int(s) for i, s in zip(indices, gen.integers(0, 2**31, len(indices)),
                                              strict=True)}
@@ -492,8 +503,9 @@ def fit_detector_regressors(detector, images, gts, indices, *,
             if len(win) == 0:
                 out.append(None)
                 continue
+            group = int(i) if group_of is None else group_of[image_groups[int(i)]]
             out.append((window_features(pyr, m.spec, where, pool=o.pool), win, gt[bi],
-                        np.full(len(win), int(i))))
+                        np.full(len(win), group)))
         return out
 
     parts: list[list[tuple[np.ndarray, ...]]] = [[] for _ in models]
@@ -513,5 +525,6 @@ def fit_detector_regressors(detector, images, gts, indices, *,
         reports.append({**rep, "n_windows": int(len(w))})
     out = replace(detector, models=new)
     out.metadata["box_regression"] = {"options": asdict(o), "models": reports, "n_train": [
-        0 if m.regressor is None else int(m.regressor.n_train) for m in new]}
+        0 if m.regressor is None else int(m.regressor.n_train) for m in new],
+        "folds_by": "image" if group_of is None else "group"}
     return out

@@ -60,6 +60,7 @@ from workbench.acf.shapes import ShapeSpec, assign_shapes, shape_specs
 from workbench.acf.thin import StretchedDataset, add_thin_models, stretch_image
 from workbench.annotation import Annotation
 from workbench.datasets.base import Dataset
+from workbench.datasets.folds import dataset_groups
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
@@ -848,7 +849,7 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
 
         reg_opts = box_regression if isinstance(box_regression, RegressionOptions) else None
         detector = fit_detector_regressors(detector, images, gts, with_pos, options=reg_opts,
-                                           rng=gen)
+                                           rng=gen, image_groups=dataset_groups(dataset))
     detector.metadata.update({
         "training_data": [dataset.name] + ([negatives.name] if negatives is not None else []),
         "n_images": len(dataset),

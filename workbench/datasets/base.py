@@ -80,6 +80,19 @@ class Dataset(Sequence[Sample]):
         """A view of some samples (e.g. a cross-validation fold)."""
         return _Subset(self, list(indices))
 
+    def groups(self) -> list[str] | None:
+        """The cross-validation group of every image, by :attr:`group_rule`.
+
+        None when the images are not grouped (no rule, or ``none``): each is its own.
+        Subsets keep their parent's groups and :func:`concat` keeps each part's.
+        """
+        from workbench.datasets.folds import image_groups
+
+        if self.group_rule is None or self.group_rule.kind == "none":
+            return None
+        return image_groups([self.annotation(i).file_name for i in range(len(self))],
+                            self.group_rule)
+
 
 @dataclass
 class _Subset(Dataset):
@@ -88,6 +101,12 @@ class _Subset(Dataset):
 
     def __post_init__(self) -> None:
         self.name = f"{self.parent.name}[{len(self.indices)}]"
+        self.group_rule = self.parent.group_rule
+
+    def groups(self) -> list[str] | None:
+        # the parent's groups, found over all of its images (a fold of walks stays grouped)
+        keys = self.parent.groups()
+        return None if keys is None else [keys[i] for i in self.indices]
 
     def __len__(self) -> int:
         return len(self.indices)
@@ -124,9 +143,13 @@ class ListDataset(Dataset):
     images: list[np.ndarray] | Callable[[int], np.ndarray]
     name: str = "memory"
     extras_: list[dict[str, np.ndarray]] | None = field(default=None)
+    group_keys: list[str] | None = field(default=None)
 
     def __len__(self) -> int:
         return len(self.annotations_)
+
+    def groups(self) -> list[str] | None:
+        return list(self.group_keys) if self.group_keys is not None else super().groups()
 
     def annotation(self, index: int) -> Annotation:
         return self.annotations_[index]
@@ -160,8 +183,11 @@ def concat(datasets: Sequence[Dataset]) -> Dataset:
         return datasets[0]
     index = [(k, i) for k, ds in enumerate(datasets) for i in range(len(ds))]
     anns = [datasets[k].annotation(i) for k, i in index]
+    from workbench.datasets.folds import combined_groups
+
     return ListDataset(anns, lambda j: datasets[index[j][0]].image(index[j][1]),
-                       name="+".join(ds.name for ds in datasets))
+                       name="+".join(ds.name for ds in datasets),
+                       group_keys=combined_groups(datasets))
 
 
 @dataclass

@@ -192,15 +192,10 @@ def group_kfold_indices(groups: Sequence[str], folds: int) -> list[Split]:
 
 
 def dataset_groups(dataset: Dataset, n: int | None = None) -> list[str] | None:
-    """The group keys of the first ``n`` images by the data set's ``group_rule``.
-
-    None when the data set has no rule (or ``none``): every image on its own.
-    """
-    rule = getattr(dataset, "group_rule", None)
-    if rule is None or rule.kind == "none":
-        return None
-    n = len(dataset) if n is None else n
-    return image_groups([dataset.annotation(i).file_name for i in range(n)], rule)
+    """The group keys of the first ``n`` images (:meth:`Dataset.groups
+    <workbench.datasets.base.Dataset.groups>`); None when the images are not grouped."""
+    keys = dataset.groups()
+    return None if keys is None else keys[: len(keys) if n is None else n]
 
 
 def combined_groups(parts: Sequence[Dataset]) -> list[str] | None:
@@ -209,7 +204,7 @@ def combined_groups(parts: Sequence[Dataset]) -> list[str] | None:
     Each part's groups stay apart from every other part's; the images of a part
     without a rule are each their own group. None when no part has a rule.
     """
-    keys = [dataset_groups(p) for p in parts]
+    keys = [p.groups() for p in parts]
     if all(k is None for k in keys):
         return None
     return [f"{j}/{key}" for j, (p, k) in enumerate(zip(parts, keys))

@@ -149,7 +149,8 @@ def summarize(dataset: Dataset) -> DatasetSummary:
     keys = dataset_groups(dataset)
     sizes_of = Counter(keys or [])
     groups = {} if keys is None else {
-        "rule": str(dataset.group_rule), "n": len(sizes_of),
+        "rule": str(dataset.group_rule) if dataset.group_rule else "the parts' rules",
+        "n": len(sizes_of),
         "smallest": min(sizes_of.values(), default=0), "largest": max(sizes_of.values(), default=0)}
     return DatasetSummary(
         name=dataset.name, n_images=len(anns), n_boxes=sum(classes.values()),
