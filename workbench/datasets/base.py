@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from workbench.annotation import Annotation, Sample
-from workbench.datasets.folds import GroupRule
+from workbench.datasets.folds import GroupRule, combined_groups, image_groups
 from workbench.errors import WorkbenchError
 
 __all__ = ["Dataset", "ListDataset", "concat", "labelling_only"]
@@ -86,8 +86,6 @@ class Dataset(Sequence[Sample]):
         None when the images are not grouped (no rule, or ``none``): each is its own.
         Subsets keep their parent's groups and :func:`concat` keeps each part's.
         """
-        from workbench.datasets.folds import image_groups
-
         if self.group_rule is None or self.group_rule.kind == "none":
             return None
         return image_groups([self.annotation(i).file_name for i in range(len(self))],
@@ -183,8 +181,6 @@ def concat(datasets: Sequence[Dataset]) -> Dataset:
         return datasets[0]
     index = [(k, i) for k, ds in enumerate(datasets) for i in range(len(ds))]
     anns = [datasets[k].annotation(i) for k, i in index]
-    from workbench.datasets.folds import combined_groups
-
     return ListDataset(anns, lambda j: datasets[index[j][0]].image(index[j][1]),
                        name="+".join(ds.name for ds in datasets),
                        group_keys=combined_groups(datasets))
