@@ -1,7 +1,7 @@
 """Cross-validated AP of an ACF detector on a real data set, with option overrides.
 
 Trains one detector per fold (the reproduction's split: shuffled k-fold, or grouped
-by the specs' ``groups=`` rules, :func:`workbench.datasets.folds.split_folds`) and
+by the specs' ``groups=`` rules, :func:`workbench.datasets.folds.dataset_folds`) and
 prints per fold and on average: VOC AP, LAMR, maximum recall at IoU 0.5 and the
 training time. Options are :class:`workbench.acf.AcfOptions` fields as JSON, so a
 change can be measured against the defaults on the same folds, in the same run.
@@ -39,7 +39,7 @@ import numpy as np
 
 from workbench.acf import layout_cache, load_detector, train_detector
 from workbench.datasets import concat, load
-from workbench.datasets.folds import combined_groups, split_folds
+from workbench.datasets.folds import dataset_folds
 from workbench.experiments.detection import acf_options, evaluate_detector_on
 
 DATA = Path(os.environ.get("SCENE_WORKBENCH_DATA")
@@ -90,8 +90,7 @@ def main() -> None:
     warnings.simplefilter("ignore")
     classes = args.classes.split(",")
     specs = args.spec or [f"yolo:{DATA}/doordetect?classes=door&strict=0"]
-    parts = [load(s) for s in specs]
-    ds, groups = concat(parts), combined_groups(parts)
+    ds = concat([load(s) for s in specs])  # keeps each spec's groups
     extra = concat([load(s) for s in args.extra]) if args.extra else None
     options = acf_options(json.loads(args.acf))
     print(f"{' + '.join(specs)}  prior={args.prior}  acf={args.acf}  extra={args.extra}",
@@ -105,7 +104,7 @@ def main() -> None:
         # the entries are float16 either way, so no figure changes
         layouts = tempfile.TemporaryDirectory(prefix="bench-acf-real-layouts-")
         layout_cache.set_directory(layouts.name)
-    for k, (tr, te) in enumerate(split_folds(len(ds), args.folds, args.seed, groups)):
+    for k, (tr, te) in enumerate(dataset_folds(ds, args.folds, args.seed)):
         train = ds.subset(tr) if extra is None else concat([ds.subset(tr), extra])
         t0 = time.perf_counter()
         if args.load_models:
