@@ -171,6 +171,32 @@ def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys
     assert "--recall must be in (0, 1]" in capsys.readouterr().err
 
 
+def test_fit_regression_refits_the_regressors_and_keeps_the_trees(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+
+    model = tmp_path / "door"
+    data = f"coco:{coco_dir / 'train' / 'annotations.json'}"
+    assert main(["train-detector", "--data", data, "--classes", "door", "--n-weak", "8,16",
+                 "--n-neg", "300", "--no-progress", "--no-box-regression",
+                 "--out", str(model)]) == 0
+    assert main(["fit-regression", "--model", str(model) + ".npz", "--data", data,
+                 "--criterion", "mean_iou", "--out", str(tmp_path / "reg")]) == 0
+    assert "aspect models with a regressor: door" in capsys.readouterr().out
+    before, after = load_detector(str(model) + ".npz"), load_detector(tmp_path / "reg.npz")
+    for a, b in zip(before.models, after.models, strict=True):
+        np.testing.assert_array_equal(a.trees.fids, b.trees.fids)
+    reg = after.metadata["box_regression"]
+    assert "--criterion mean_iou" in reg["command"] and reg["data"].startswith("coco:")
+    assert all(m["criterion"] == "mean_iou" for m in reg["models"] if "alpha" in m)
+    with pytest.raises(SystemExit):
+        main(["fit-regression", "--model", str(model) + ".npz", "--data", data,
+              "--criterion", "ap", "--out", str(tmp_path / "bad")])
+    assert "invalid choice: 'ap'" in capsys.readouterr().err
+    assert main(["fit-regression", "--model", str(tmp_path / "none.npz"), "--data", data,
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "none" in capsys.readouterr().err
+
+
 def test_casc_margin_flag_lowers_the_trace_of_detect_and_evaluate(coco_dir, tmp_path, capsys):
     from workbench.acf import load_detector
 

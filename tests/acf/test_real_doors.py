@@ -41,8 +41,11 @@ def test_regression_tightens_held_out_real_doors():
     assert len(reports) == len(det.models)
     for m, rep in zip(det.models, reports, strict=True):
         assert (m.regressor is not None) == rep["kept"]
-        if rep["kept"]:
-            assert rep["iou_after"] >= rep["iou_before"] + 0.01
+        assert rep["criterion"] == "top_hits"
+        if rep["kept"]:  # more top windows on their door, or as many and closer
+            assert (rep["hits_after"] >= rep["hits_before"] + 0.01
+                    or (rep["hits_after"] >= rep["hits_before"]
+                        and rep["top_iou_after"] >= rep["top_iou_before"] + 0.01))
     best = {}
     for name, d in (("reg", det), ("raw", without_regression(det))):
         ious = []

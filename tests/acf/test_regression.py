@@ -169,6 +169,9 @@ def test_regressor_shape_mismatch_refused(toy_detector, tmp_path):
         load_detector(path)
 
 
+MEAN_IOU = RegressionOptions(criterion="mean_iou")
+
+
 def test_selection_refuses_a_map_that_does_not_generalise():
     r = np.random.default_rng(2)
     n = 300
@@ -177,13 +180,116 @@ def test_selection_refuses_a_map_that_does_not_generalise():
     deltas = r.normal(scale=0.1, size=(n, 4))
     targets = decode_boxes(windows, deltas)
     noise = r.normal(size=(n, 50))  # features unrelated to the offsets
-    reg, rep = select_regressor(noise, windows, targets, groups)
+    reg, rep = select_regressor(noise, windows, targets, groups, options=MEAN_IOU)
     assert reg is None and not rep["kept"]
     informative = np.c_[deltas, r.normal(size=(n, 46))]
-    reg, rep = select_regressor(informative, windows, targets, groups)
+    reg, rep = select_regressor(informative, windows, targets, groups, options=MEAN_IOU)
     assert reg is not None and rep["kept"] and rep["iou_after"] > rep["iou_before"] + 0.05
     # too few images for a grouped cross-validation: no regressor
-    assert select_regressor(informative, windows, targets, np.zeros(n, int))[0] is None
+    assert select_regressor(informative, windows, targets, np.zeros(n, int),
+                            options=MEAN_IOU)[0] is None
+
+
+def _top_hits_reference(boxes, targets, scores, ids, n_top, hit_iou):
+    """Box by box, the plain way."""
+    hits, ious = [], []
+    for u in np.unique(ids):
+        idx = np.nonzero(ids == u)[0]
+        top = idx[np.argsort(-scores[idx], kind="stable")[:n_top]]
+        iou = np.array([box_iou(boxes[t:t + 1], targets[t:t + 1])[0, 0] for t in top])
+        hits.append(np.mean(iou >= hit_iou))
+        ious.append(np.mean(iou))
+    return float(np.mean(hits)), float(np.mean(ious))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 5), st.integers(1, 4), st.integers(0, 2**31 - 1))
+def test_top_hits_equals_the_box_by_box_count(n, n_boxes, n_top, seed):
+    from workbench.acf.regression import top_hits
+
+    r = np.random.default_rng(seed)
+    targets = np.c_[r.uniform(0, 50, (n, 2)), r.uniform(5, 30, (n, 2))]
+    boxes = targets + r.normal(scale=4, size=(n, 4))
+    boxes[:, 2:] = np.abs(boxes[:, 2:]) + 1
+    scores = r.normal(size=n).round(1)  # ties: the first window of a tie is the top one
+    ids = r.integers(0, n_boxes, n) * 7
+    got = top_hits(boxes, targets, scores, ids, n_top=n_top, hit_iou=0.5)
+    np.testing.assert_allclose(got, _top_hits_reference(boxes, targets, scores, ids, n_top, 0.5),
+                               rtol=1e-12)
+
+
+def _windows_around_boxes(r, n_boxes=40, per_box=12, shift=0.6):
+    """Per box: its best-scoring windows on it, the others shifted right by ``shift`` widths."""
+    targets = np.repeat(np.c_[r.uniform(0, 200, (n_boxes, 2)), r.uniform(30, 60, (n_boxes, 2))],
+                        per_box, axis=0)
+    ids = np.repeat(np.arange(n_boxes), per_box)
+    scores = np.tile(np.arange(per_box, 0, -1.0), n_boxes)
+    dx = np.where(scores > per_box - 3, 0.0, shift) + r.normal(scale=0.02, size=len(ids))
+    windows = targets.copy()
+    windows[:, 0] -= dx * targets[:, 2]  # the target lies dx widths right of the window
+    return windows, targets, scores, ids
+
+
+def test_top_hits_refuses_a_map_that_moves_the_best_windows_off_their_box():
+    # the exit-sign failure: a map that pulls the many off-centre windows onto the box raises
+    # their mean IoU, and moves the few top windows, already on the box, off it
+    r = np.random.default_rng(5)
+    windows, targets, scores, ids = _windows_around_boxes(r)
+    features = r.normal(size=(len(ids), 20))  # cannot tell a top window from the others
+    groups = ids // 4
+    reg, rep = select_regressor(features, windows, targets, groups, options=MEAN_IOU)
+    assert reg is not None and rep["iou_after"] > rep["iou_before"] + 0.2
+    reg, rep = select_regressor(features, windows, targets, groups, scores=scores, box_ids=ids)
+    assert reg is None and not rep["kept"] and rep["criterion"] == "top_hits"
+    assert rep["hits_before"] == 1.0 and rep["hits_after"] < 0.5
+
+
+def test_top_hits_keeps_a_map_that_brings_the_best_windows_onto_their_box():
+    # every window off its box (a window aspect the boxes do not have), the offset readable
+    r = np.random.default_rng(6)
+    windows, targets, scores, ids = _windows_around_boxes(r, shift=0.6)
+    windows[:, 0] -= 0.6 * targets[:, 2] * (scores > 9)  # the top windows off too
+    deltas = encode_boxes(windows, targets)
+    features = np.c_[deltas, r.normal(size=(len(ids), 16))]
+    reg, rep = select_regressor(features, windows, targets, ids // 4, scores=scores, box_ids=ids)
+    assert reg is not None and rep["kept"]
+    assert rep["hits_before"] == 0.0 and rep["hits_after"] > 0.9
+
+
+def test_top_hits_needs_scores_and_box_ids():
+    r = np.random.default_rng(7)
+    windows, targets, scores, ids = _windows_around_boxes(r, n_boxes=8)
+    x = r.normal(size=(len(ids), 5))
+    with pytest.raises(WorkbenchError, match="scores"):
+        select_regressor(x, windows, targets, ids)
+    with pytest.raises(WorkbenchError, match="a score and a box id per window"):
+        select_regressor(x, windows, targets, ids, scores=scores[:-1], box_ids=ids)
+    for bad, match in (({"criterion": "ap"}, "criterion"), ({"hit_iou": 1.0}, "hit_iou"),
+                       ({"n_top": 0}, "n_top"), ({"n_top": 30}, "n_top")):
+        with pytest.raises(WorkbenchError, match=match):
+            RegressionOptions(**bad)
+
+
+def test_detections_near_keeps_the_best_scoring_windows(toy_detector, toy_train):
+    from workbench.acf.detect import scan_pyramid
+
+    s = toy_train[0]
+    m = toy_detector.models[0]
+    gt = np.array([b.xywh for b in s.annotation.boxes if b.label == m.spec.label])
+    pyr = toy_detector.pyramid(s.image)
+    win, score_all, _ = scan_pyramid(pyr, m, stride=4, casc_thr=-1)
+    near = box_iou(win, gt).max(axis=1) >= 0.3
+    assert near.sum() > 3  # the sample is smaller than the windows near the box
+    got = detections_near(pyr, m, gt, min_iou=0.3, n_per_box=3, rng=0, n_top=2,
+                          with_scores=True)
+    assert len(got) == 4 and len(got[3]) == 3
+    best = np.sort(score_all[near])[::-1][:2]
+    np.testing.assert_array_equal(np.sort(got[3])[::-1][:2], best)
+    # without n_top, the sample is the one models trained before it drew
+    old = detections_near(pyr, m, gt, min_iou=0.3, n_per_box=3, rng=0)
+    new = detections_near(pyr, m, gt, min_iou=0.3, n_per_box=3, rng=0, n_top=0)
+    for a, b in zip(old, new, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_ridge_path_equals_sklearn_ridge_on_standardised_features():
@@ -209,3 +315,30 @@ def test_paired_iou_is_the_diagonal_of_the_iou_matrix(n, seed):
     a = np.column_stack([r.uniform(0, 50, (n, 2)), r.uniform(0.5, 30, (n, 2))])
     b = np.column_stack([r.uniform(0, 50, (n, 2)), r.uniform(0.5, 30, (n, 2))])
     np.testing.assert_allclose(paired_iou(a, b), np.diag(box_iou(a, b)), rtol=1e-12, atol=0)
+
+
+def test_fit_box_regression_refits_a_trained_detector(toy_detector, toy_train):
+    from workbench.acf import fit_box_regression
+
+    plain = without_regression(toy_detector)
+    again = fit_box_regression(plain, toy_train, options=MEAN_IOU, n_jobs=1)
+    reg = again.metadata["box_regression"]
+    assert reg["data"] == toy_train.name and len(reg["models"]) == len(again.models)
+    for a, b, rep in zip(toy_detector.models, again.models, reg["models"], strict=True):
+        np.testing.assert_array_equal(a.trees.hs, b.trees.hs)  # the trees stay
+        assert (b.regressor is not None) == rep["kept"]
+    assert any(m.regressor is not None for m in again.models)
+    by_hits = fit_box_regression(plain, toy_train, n_jobs=1)
+    assert all(m["criterion"] == "top_hits" and "hits_before" in m
+               for m in by_hits.metadata["box_regression"]["models"])
+
+
+def test_fit_box_regression_without_boxes_is_an_error(toy_detector):
+    from workbench.acf import fit_box_regression
+    from workbench.annotation import Annotation
+    from workbench.datasets.base import ListDataset
+
+    empty = ListDataset([Annotation("a.png", 64, 64)], [np.zeros((64, 64, 3), np.uint8)],
+                        name="empty")
+    with pytest.raises(WorkbenchError, match="no boxes of"):
+        fit_box_regression(toy_detector, empty)

@@ -175,3 +175,22 @@ def test_calibrate_cascade_refuses_a_detector_with_thin_models(thin_toy):
     with pytest.raises(WorkbenchError, match="thin-object models"):
         calibrate_cascade(det, ds)
     assert isinstance(det, Detector)
+
+
+def test_fit_box_regression_refits_thin_models_on_the_stretched_images(thin_toy):
+    from workbench.acf import fit_box_regression
+    from workbench.acf.regression import RegressionOptions
+
+    ds, det = thin_toy
+    again = fit_box_regression(det, ds, options=RegressionOptions(criterion="mean_iou"),
+                               n_jobs=1)
+    assert [m.spec for m in again.models] == [m.spec for m in det.models]  # order, stretch
+    reports = again.metadata["box_regression"]["models"]
+    assert len(reports) == len(det.models)
+    thin = [k for k, m in enumerate(again.models) if m.spec.stretch != 1]
+    assert thin and any(again.models[k].regressor is not None for k in thin)
+    for k in thin:  # features of the stretched pyramid: a plain one would not fit
+        if again.models[k].regressor is not None:
+            assert reports[k]["kept"] and again.models[k].regressor.n_train > 0
+    img = ds.image(0)
+    assert isinstance(again.detect(img), list)  # a regressor of the wrong pyramid raises

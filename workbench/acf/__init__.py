@@ -25,7 +25,7 @@ from workbench.acf.model_io import (
 from workbench.acf.options import PRIOR_MODES, AcfOptions, ChannelOptions, PyramidOptions
 from workbench.acf.pyramid import Pyramid, chns_pyramid, estimate_lambdas
 from workbench.acf.shapes import ShapeSpec
-from workbench.acf.train import calibrate_cascade, train_detector
+from workbench.acf.train import calibrate_cascade, fit_box_regression, train_detector
 
 __all__ = [
     "AcfOptions",
@@ -38,6 +38,7 @@ __all__ = [
     "Pyramid",
     "train_detector",
     "calibrate_cascade",
+    "fit_box_regression",
     "evaluate_detector",
     "detect_dataset",
     "load_detector",

@@ -18,6 +18,17 @@ training box (IoU >= ``min_iou``), read from the same (approximated, padded)
 pyramid the detector scans, so that training and test features agree.
 Predicted offsets are clipped to the range seen in training.
 
+A regressor is kept only where it helps on images it was not fit on: the ridge
+penalty is chosen by cross-validation over the training images (or their
+groups, e.g. the walks of a video), and by default judged the way PASCAL's AP
+sees a box, by its best-scoring windows: the fraction of held-out boxes whose
+``n_top`` highest-scoring windows overlap them by at least ``hit_iou``
+(``criterion="top_hits"``). The mean IoU of all windows near a box
+(``criterion="mean_iou"``, the criterion before the twenty-second session)
+rose on exit signs while the top windows, already on the sign, were moved off
+it: over new walks the regressors it kept lowered AP from 0.831 to 0.757
+(docs/acf.md, "Twenty-second session").
+
 References
 ----------
 .. [1] P. Felzenszwalb, R. Girshick, D. McAllester, D. Ramanan, "Object Detection
@@ -50,7 +61,14 @@ __all__ = [
     "clip_boxes",
     "fit_detector_regressors",
     "select_regressor",
+    "top_hits",
+    "CRITERIA",
 ]
+
+#: Held-out criteria of :func:`select_regressor` (see :class:`RegressionOptions`).
+CRITERIA = ("top_hits", "mean_iou")
+#: Box ids of training windows are ``image * _MAX_BOXES + box``.
+_MAX_BOXES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -80,10 +98,24 @@ class RegressionOptions:
         Ridge penalties tried by :func:`select_regressor` with cross-validation
         grouped by training image (None: use ``alpha`` without selection).
     min_gain : float
-        Keep a regressor only if it raises the mean IoU of held-out training
-        images' windows by at least this (0.01); otherwise the model keeps its
-        window (on real doors with ~100 training images the plain ridge map
-        lowered the held-out IoU, see docs/acf.md "Real doors").
+        Keep a regressor only if it raises the held-out criterion by at least
+        this (0.01); otherwise the model keeps its window (on real doors with ~100
+        training images the plain ridge map lowered the held-out IoU, see
+        docs/acf.md "Real doors").
+    criterion : str
+        What the cross-validation measures on the held-out windows: ``"top_hits"``
+        (the default) the fraction of boxes whose ``n_top`` best-scoring windows
+        reach IoU ``hit_iou`` after regression (a box counts the fraction of its top
+        windows that do), ties broken by their mean IoU; a regressor is kept if it
+        raises that fraction by ``min_gain``, or keeps it and raises the top
+        windows' mean IoU by ``min_gain``. ``"mean_iou"``: the mean
+        IoU of all training windows (the criterion of models trained before the
+        twenty-second session; their sampling of windows is unchanged with it).
+    hit_iou : float
+        IoU at which a top window is a hit (0.5: PASCAL's match of a detection).
+    n_top : int
+        Best-scoring windows per box that ``"top_hits"`` judges (3); they are
+        always among the box's training windows.
     """
 
     alpha: float = 100.0
@@ -93,6 +125,9 @@ class RegressionOptions:
     min_iou: float = 0.3
     near_iou: float = 1.0
     n_per_box: int = 24
+    criterion: str = "top_hits"
+    hit_iou: float = 0.5
+    n_top: int = 3
 
     def __post_init__(self) -> None:
         if not self.alpha > 0:
@@ -113,6 +148,15 @@ class RegressionOptions:
         if not self.n_per_box >= 1:
             raise WorkbenchError(f"RegressionOptions.n_per_box must be >= 1, "
                                  f"got {self.n_per_box!r}")
+        if self.criterion not in CRITERIA:
+            raise WorkbenchError(f"RegressionOptions.criterion must be one of {CRITERIA}, "
+                                 f"got {self.criterion!r}")
+        if not 0 < self.hit_iou < 1:
+            raise WorkbenchError(f"RegressionOptions.hit_iou must be in (0, 1), "
+                                 f"got {self.hit_iou!r}")
+        if not (isinstance(self.n_top, int) and 1 <= self.n_top <= self.n_per_box):
+            raise WorkbenchError(f"RegressionOptions.n_top must be an int in [1, n_per_box], "
+                                 f"got {self.n_top!r}")
 
 
 def encode_boxes(windows: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -277,34 +321,43 @@ def windows_near(pyr: Pyramid, spec: ShapeSpec, boxes: np.ndarray, *, min_iou: f
 
 def detections_near(pyr: Pyramid, model, boxes: np.ndarray, *, min_iou: float, n_per_box: int,
                     stride: int = 4, casc_thr: float = -1.0,
-                    rng: np.random.Generator | int | None = 0
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    rng: np.random.Generator | int | None = 0, n_top: int = 0,
+                    with_scores: bool = False) -> tuple[np.ndarray, ...]:
     """Windows where a model fires (soft cascade passed) overlapping a box by ``min_iou``.
 
     Same returns as :func:`windows_near`; each window belongs to the box it
-    overlaps most.
+    overlaps most. The ``n_top`` best-scoring windows of each box are always in
+    its sample (0: a uniform sample, as before the twenty-second session), the
+    rest drawn uniformly up to ``n_per_box``. ``with_scores`` appends the windows'
+    boosted scores ``(n,)`` to the returns.
     """
     from workbench.acf.detect import scan_pyramid
     from workbench.acf.train import box_iou
 
     gen = np.random.default_rng(rng)
     boxes = np.asarray(boxes, float).reshape(-1, 4)
-    win, _, where = scan_pyramid(pyr, model, stride=stride, casc_thr=casc_thr)
+    win, score, where = scan_pyramid(pyr, model, stride=stride, casc_thr=casc_thr)
+    empty = (np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64))
     if len(win) == 0 or len(boxes) == 0:
-        return np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+        return (*empty, np.zeros(0, np.float32)) if with_scores else empty
     iou = box_iou(win, boxes)
     bi = iou.argmax(axis=1)
     ok = np.nonzero(iou.max(axis=1) >= min_iou)[0]
     keep = []
     for j in np.unique(bi[ok]):
         idx = ok[bi[ok] == j]
-        if len(idx) > n_per_box:
+        if len(idx) > n_per_box and n_top == 0:
             idx = gen.choice(idx, n_per_box, replace=False)
+        elif len(idx) > n_per_box:
+            top = idx[np.argsort(-score[idx], kind="stable")[:n_top]]
+            rest = np.setdiff1d(idx, top)
+            idx = np.concatenate([top, gen.choice(rest, n_per_box - len(top), replace=False)])
         keep.append(idx)
     if not keep:
-        return np.zeros((0, 4)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+        return (*empty, np.zeros(0, np.float32)) if with_scores else empty
     k = np.sort(np.concatenate(keep))
-    return win[k], where[k].astype(np.int64), bi[k].astype(np.int64)
+    out = (win[k], where[k].astype(np.int64), bi[k].astype(np.int64))
+    return (*out, score[k]) if with_scores else out
 
 
 @dataclass
@@ -398,8 +451,54 @@ def _ridge_path(x: np.ndarray, y: np.ndarray, alphas) -> list[tuple[np.ndarray, 
     return out
 
 
+def top_hits(boxes: np.ndarray, targets: np.ndarray, scores: np.ndarray,
+             box_ids: np.ndarray, *, n_top: int = 3, hit_iou: float = 0.5
+             ) -> tuple[float, float]:
+    """How the best-scoring windows of each box overlap it: (hit rate, mean IoU).
+
+    For each box (windows sharing a ``box_ids`` value), its ``n_top`` windows of
+    highest score; a window is a hit when its IoU with its target is at least
+    ``hit_iou``. The hit rate is the mean over boxes of the fraction of their top
+    windows that hit, so each box weighs the same however many windows it has;
+    the mean IoU is that of the same windows, likewise per box.
+
+    Parameters
+    ----------
+    boxes, targets : (n, 4) ndarray, x, y, w, h of the windows (regressed or not)
+        and of the boxes they belong to
+    scores : (n,) ndarray, the windows' detector scores
+    box_ids : (n,) int ndarray, which box each window belongs to
+    n_top : int
+    hit_iou : float
+
+    Examples
+    --------
+    >>> t = np.array([[0, 0, 10, 10.0]] * 3)
+    >>> w = np.array([[0, 0, 10, 10], [5, 5, 10, 10], [0, 0, 10, 11.0]])
+    >>> hit, iou = top_hits(w, t, np.array([3, 2, 1.0]), np.zeros(3, int), n_top=2)
+    >>> float(hit), round(float(iou), 3)
+    (0.5, 0.571)
+    """
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    ids = np.asarray(box_ids).reshape(-1)
+    if len(ids) == 0:
+        return 0.0, 0.0
+    order = np.lexsort((-np.asarray(scores, float).reshape(-1), ids))
+    sid = ids[order]
+    first = np.r_[0, np.nonzero(sid[1:] != sid[:-1])[0] + 1]
+    rank = np.arange(len(sid)) - np.repeat(first, np.diff(np.r_[first, len(sid)]))
+    top = order[rank < n_top]
+    iou = paired_iou(boxes[top], np.asarray(targets, float).reshape(-1, 4)[top])
+    _, box_of = np.unique(ids[top], return_inverse=True)
+    n_each = np.bincount(box_of)
+    hit = np.bincount(box_of, weights=(iou >= hit_iou)) / n_each
+    mean = np.bincount(box_of, weights=iou) / n_each
+    return float(hit.mean()), float(mean.mean())
+
+
 def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndarray,
-                     groups: np.ndarray, *, options: RegressionOptions | None = None
+                     groups: np.ndarray, *, options: RegressionOptions | None = None,
+                     scores: np.ndarray | None = None, box_ids: np.ndarray | None = None
                      ) -> tuple[BoxRegressor | None, dict]:
     """Choose the ridge penalty by cross-validation grouped by image; refuse useless maps.
 
@@ -408,14 +507,19 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
     features, windows, targets : as for :func:`fit_regressor`
     groups : (n,) int ndarray, the training image of each window, or its image's
         group (folds never split one)
-    options : RegressionOptions (``alphas``, ``min_gain``)
+    options : RegressionOptions (``alphas``, ``min_gain``, ``criterion``)
+    scores, box_ids : (n,) ndarray, the windows' detector scores and the box each
+        belongs to; needed by ``criterion="top_hits"`` (:func:`top_hits`)
 
     Returns
     -------
     regressor : BoxRegressor fitted on all windows with the best penalty, or None
-        when the held-out mean IoU gain is under ``min_gain`` (or too few images)
-    report : dict with ``iou_before``, ``iou_after`` (held out, best penalty),
-        ``alpha`` and ``kept``
+        when the held-out gain of the criterion is under ``min_gain`` (or too few
+        images)
+    report : dict with ``criterion``, ``alpha``, ``kept``, ``iou_before`` and
+        ``iou_after`` (held-out mean IoU of all windows, best penalty) and, for
+        ``"top_hits"``, ``hits_before`` / ``hits_after`` and ``top_iou_before`` /
+        ``top_iou_after``
     """
     from sklearn.model_selection import GroupKFold
 
@@ -427,24 +531,46 @@ def select_regressor(features: np.ndarray, windows: np.ndarray, targets: np.ndar
     if o.alphas is None:
         reg = fit_regressor(features, windows, targets, options=o)
         return reg, {"alpha": o.alpha, "kept": True}
+    by_hits = o.criterion == "top_hits"
+    if by_hits and (scores is None or box_ids is None):
+        raise WorkbenchError("RegressionOptions.criterion 'top_hits' needs the windows' scores "
+                             "and box_ids; pass them or use criterion='mean_iou'")
+    if by_hits:
+        scores = np.asarray(scores, float).reshape(-1)
+        box_ids = np.asarray(box_ids).reshape(-1)
+        if len(scores) != len(windows) or len(box_ids) != len(windows):
+            raise WorkbenchError(f"select_regressor needs a score and a box id per window, got "
+                                 f"{len(scores)} and {len(box_ids)} for {len(windows)}")
     if n_groups < 3 or len(windows) < 16:
-        return None, {"kept": False, "reason": f"{n_groups} images or image groups, "
-                                               f"{len(windows)} windows"}
+        return None, {"criterion": o.criterion, "kept": False,
+                      "reason": f"{n_groups} images or image groups, {len(windows)} windows"}
     x = np.asarray(features, np.float64)
     before = float(np.mean(paired_iou(windows, targets)))
     splits = list(GroupKFold(n_splits=min(3, n_groups)).split(x, groups=groups))
     y = encode_boxes(windows, targets)
-    got = np.zeros(len(o.alphas))
+    pred = np.zeros((len(o.alphas), len(windows), 4))
     for tr, te in splits:
         lo, hi = np.percentile(y[tr], 1, axis=0), np.percentile(y[tr], 99, axis=0)
         for j, (w, b) in enumerate(_ridge_path(x[tr], y[tr], o.alphas)):
-            pred = decode_boxes(windows[te], np.clip(x[te] @ w + b, lo, hi))
-            got[j] += float(np.sum(paired_iou(pred, targets[te])))
-    scores = {a: float(got[j] / len(windows)) for j, a in enumerate(o.alphas)}
-    best = max(scores, key=scores.get)
-    report = {"alpha": best, "iou_before": round(before, 4),
-              "iou_after": round(scores[best], 4), "kept": scores[best] >= before + o.min_gain}
-    if not report["kept"]:
+            pred[j, te] = decode_boxes(windows[te], np.clip(x[te] @ w + b, lo, hi))
+    mean_iou = {a: float(np.mean(paired_iou(pred[j], targets))) for j, a in enumerate(o.alphas)}
+    report: dict = {"criterion": o.criterion}
+    if by_hits:
+        hits = {a: top_hits(pred[j], targets, scores, box_ids, n_top=o.n_top, hit_iou=o.hit_iou)
+                for j, a in enumerate(o.alphas)}
+        best = max(o.alphas, key=lambda a: hits[a])
+        h0 = top_hits(windows, targets, scores, box_ids, n_top=o.n_top, hit_iou=o.hit_iou)
+        report.update(hits_before=round(h0[0], 4), hits_after=round(hits[best][0], 4),
+                      top_iou_before=round(h0[1], 4), top_iou_after=round(hits[best][1], 4))
+        # more top windows on their box, or as many and closer to it
+        kept = (hits[best][0] >= h0[0] + o.min_gain
+                or (hits[best][0] >= h0[0] and hits[best][1] >= h0[1] + o.min_gain))
+    else:
+        best = max(o.alphas, key=lambda a: mean_iou[a])
+        kept = mean_iou[best] >= before + o.min_gain
+    report.update(alpha=best, iou_before=round(before, 4), iou_after=round(mean_iou[best], 4),
+                  kept=bool(kept))
+    if not kept:
         return None, report
     return fit_regressor(x, windows, targets, options=replace(o, alpha=best, alphas=None)), report
 
@@ -492,20 +618,22 @@ def fit_detector_regressors(detector, images, gts, indices, *,
             if len(gt) == 0:
                 out.append(None)
                 continue
-            win, where, bi = detections_near(pyr, m, gt, min_iou=o.min_iou,
-                                             n_per_box=o.n_per_box, stride=detector.options.stride,
-                                             casc_thr=detector.options.casc_thr, rng=r)
-            if o.near_iou < 1:
+            win, where, bi, score = detections_near(
+                pyr, m, gt, min_iou=o.min_iou, n_per_box=o.n_per_box,
+                stride=detector.options.stride, casc_thr=detector.options.casc_thr, rng=r,
+                n_top=o.n_top if o.criterion == "top_hits" else 0, with_scores=True)
+            if o.near_iou < 1:  # windows the model did not fire on: never a top window
                 w2, where2, bi2 = windows_near(pyr, m.spec, gt, min_iou=o.near_iou,
                                                n_per_box=o.n_per_box, rng=r)
                 win, where, bi = (np.concatenate([win, w2]), np.concatenate([where, where2]),
                                   np.concatenate([bi, bi2]))
+                score = np.concatenate([score, np.full(len(w2), -np.inf, np.float32)])
             if len(win) == 0:
                 out.append(None)
                 continue
             group = int(i) if group_of is None else group_of[image_groups[int(i)]]
             out.append((window_features(pyr, m.spec, where, pool=o.pool), win, gt[bi],
-                        np.full(len(win), group)))
+                        np.full(len(win), group), score, int(i) * _MAX_BOXES + bi))
         return out
 
     parts: list[list[tuple[np.ndarray, ...]]] = [[] for _ in models]
@@ -519,8 +647,8 @@ def fit_detector_regressors(detector, images, gts, indices, *,
             new.append(replace(m, regressor=None))
             reports.append({"kept": False, "reason": "fewer than 8 windows"})
             continue
-        x, w, g, grp = (np.concatenate([p[j] for p in parts[k]]) for j in range(4))
-        reg, rep = select_regressor(x, w, g, grp, options=o)
+        x, w, g, grp, score, box = (np.concatenate([p[j] for p in parts[k]]) for j in range(6))
+        reg, rep = select_regressor(x, w, g, grp, options=o, scores=score, box_ids=box)
         new.append(replace(m, regressor=reg))
         reports.append({**rep, "n_windows": int(len(w))})
     out = replace(detector, models=new)

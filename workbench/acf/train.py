@@ -64,8 +64,8 @@ from workbench.datasets.folds import dataset_groups
 from workbench.errors import WorkbenchError
 from workbench.imageio import as_rgb_uint8
 
-__all__ = ["train_detector", "calibrate_cascade", "crop_window", "window_crops", "box_iou",
-           "member_seeds", "pooled_detector", "prepared_budget_mb"]
+__all__ = ["train_detector", "calibrate_cascade", "fit_box_regression", "crop_window",
+           "window_crops", "box_iou", "member_seeds", "pooled_detector", "prepared_budget_mb"]
 
 
 @dataclass
@@ -1091,3 +1091,74 @@ def _calibrate(scores_pos: np.ndarray, scores_neg: np.ndarray) -> tuple[float, f
         b *= a_max / a
         a = a_max
     return (max(a, 1e-6), b)
+
+
+def fit_box_regression(detector: Detector, dataset: Dataset, *, options: Any = None,
+                       layouts: str = "recover", n_jobs: int = 2,
+                       rng: int | np.random.Generator | None = 0) -> Detector:
+    """Fit (again) the box regressors of a trained detector on a data set.
+
+    The step ``train_detector`` ends with
+    (:func:`workbench.acf.regression.fit_detector_regressors`), on its own: the trees
+    and cascade stay, each aspect model's regressor is chosen anew by the
+    cross-validation of ``options`` (the data set's ``groups=`` rule groups its
+    folds). Pass the detector's training set: a model trained before a change of the
+    criterion (``RegressionOptions.criterion``) is brought up to date without
+    training its trees again. Thin-object models are fit on the images stretched as
+    in their training (:class:`~workbench.acf.thin.StretchedDataset` of the images
+    holding thin boxes).
+
+    Parameters
+    ----------
+    detector : Detector
+    dataset : Dataset with boxes of the detector's classes
+    options : RegressionOptions or None (the defaults)
+    layouts, n_jobs : as in :func:`train_detector`
+    rng : seed or Generator
+
+    Returns
+    -------
+    Detector with new ``regressor`` on every model (None where none was kept) and
+    ``metadata["box_regression"]`` describing the choice, with the data set's name
+    """
+    from workbench.acf.thin import StretchedDataset, thin_image_indices
+
+    gen = np.random.default_rng(rng)
+    new: dict[int, tuple[ShapeModel, dict]] = {}
+    for s in [1.0, *detector.stretches]:
+        # thin-object models (stretch > 1) fit on the images stretched as in their training
+        which = [k for k, m in enumerate(detector.models) if m.spec.stretch == s]
+        models = [replace(detector.models[k], spec=replace(detector.models[k].spec, stretch=1.0))
+                  for k in which]
+        classes = [c for c in detector.classes if any(m.spec.label == c for m in models)]
+        part = dataset
+        if s != 1:
+            max_aspect = float(detector.metadata.get("thin", {}).get("max_aspect", 0.2))
+            part = StretchedDataset(dataset.subset(thin_image_indices(dataset, classes,
+                                                                      max_aspect)), s, max_aspect)
+        fit = _refit_regressors(replace(detector, classes=classes, models=models), part,
+                                options, layouts, n_jobs, gen)
+        info = fit.metadata["box_regression"]
+        for k, m, rep in zip(which, fit.models, info["models"], strict=True):
+            new[k] = (replace(m, spec=replace(m.spec, stretch=s)), rep)
+    models = [new[k][0] for k in range(len(detector.models))]
+    meta = {**detector.metadata, "box_regression": {
+        **info, "models": [new[k][1] for k in range(len(models))], "data": dataset.name,
+        "n_train": [0 if m.regressor is None else int(m.regressor.n_train) for m in models]}}
+    return replace(detector, models=models, metadata=meta)
+
+
+def _refit_regressors(detector: Detector, dataset: Dataset, options: Any, layouts: str,
+                      n_jobs: int, gen: np.random.Generator) -> Detector:
+    """:func:`fit_box_regression` of the models of one stretch."""
+    from workbench.acf.regression import fit_detector_regressors
+
+    gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
+    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
+    if not with_pos:
+        raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit box "
+                             f"regressors on", path=dataset.name)
+    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
+                     vp_lines=detector.options.vp_lines, layout_model=detector.layout_model)
+    return fit_detector_regressors(detector, images, gts, with_pos, options=options, rng=gen,
+                                   image_groups=dataset_groups(dataset))

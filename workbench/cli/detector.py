@@ -103,6 +103,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
     c.set_defaults(func=run_calibrate)
 
+    r = sub.add_parser(
+        "fit-regression", help="fit the box regressors of a trained detector again",
+        description="Choose and fit each aspect model's box regressor anew on labelled images "
+                    "(workbench.acf.regression, docs/acf.md): the trees and cascade stay. "
+                    "Pass the training data, with its groups= rule where it has walks.")
+    r.add_argument("--model", default=None, help=MODEL_HELP)
+    r.add_argument("--data", action="append", required=True, metavar="SPEC",
+                   help="labelled images, e.g. the training data (repeatable)")
+    r.add_argument("--criterion", choices=("top_hits", "mean_iou"), default="top_hits",
+                   help="held-out criterion that keeps a regressor (default top_hits: the "
+                        "best-scoring windows' hits at IoU 0.5)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
+    r.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
+    r.set_defaults(func=run_fit_regression)
+
     d = sub.add_parser(
         "detect", help="detect doors/text/signs in images (JSON + annotated PNGs)",
         description="Run an ACF detector on images; writes DIR/NAME.json and DIR/NAME.png "
@@ -288,6 +304,26 @@ def run_calibrate(args: argparse.Namespace) -> int:
     path = det.save(args.out)
     lows = ", ".join(f"{m.spec.label} {m.rejection.min():.2f}" for m in det.models)
     print(f"wrote {path} (lowest threshold per aspect model: {lows})")
+    return 0
+
+
+def run_fit_regression(args: argparse.Namespace) -> int:
+    from workbench.acf import fit_box_regression, load_detector
+    from workbench.acf.regression import RegressionOptions
+
+    det = fit_box_regression(load_detector(args.model), _load_data(args.data),
+                             options=RegressionOptions(criterion=args.criterion),
+                             n_jobs=args.jobs, rng=args.seed)
+    det.metadata["box_regression"]["command"] = "workbench fit-regression" + "".join(
+        f" --data {s}" for s in args.data) + (f" --criterion {args.criterion} --seed "
+                                              f"{args.seed} --out {args.out}")
+    path = det.save(args.out)
+    kept = {}
+    for m in det.models:
+        n, k = kept.get(m.spec.label, (0, 0))
+        kept[m.spec.label] = (n + 1, k + (m.regressor is not None))
+    print(f"wrote {path} (aspect models with a regressor: "
+          + ", ".join(f"{c} {k} of {n}" for c, (n, k) in kept.items()) + ")")
     return 0
 
 
