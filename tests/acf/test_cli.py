@@ -152,14 +152,20 @@ def test_casc_thr_flag_sets_the_operating_point_of_detect(tmp_path, capsys):
     assert "--casc-thr must be a finite number" in capsys.readouterr().err
 
 
-def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys):
-    from workbench.acf import load_detector
-
+def _plain_door_model(coco_dir, tmp_path) -> tuple:
+    """A small door model trained by the CLI without box regressors, and its data spec."""
     model = tmp_path / "door"
     data = f"coco:{coco_dir / 'train' / 'annotations.json'}"
     assert main(["train-detector", "--data", data, "--classes", "door", "--n-weak", "8,16",
                  "--n-neg", "300", "--no-progress", "--no-box-regression",
                  "--out", str(model)]) == 0
+    return model, data
+
+
+def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+
+    model, data = _plain_door_model(coco_dir, tmp_path)
     assert main(["calibrate-cascade", "--model", str(model) + ".npz", "--data", data,
                  "--recall", "0.9", "--out", str(tmp_path / "cal")]) == 0
     assert "lowest threshold per aspect model" in capsys.readouterr().out
@@ -174,11 +180,7 @@ def test_calibrate_cascade_writes_a_model_with_traces(coco_dir, tmp_path, capsys
 def test_fit_regression_refits_the_regressors_and_keeps_the_trees(coco_dir, tmp_path, capsys):
     from workbench.acf import load_detector
 
-    model = tmp_path / "door"
-    data = f"coco:{coco_dir / 'train' / 'annotations.json'}"
-    assert main(["train-detector", "--data", data, "--classes", "door", "--n-weak", "8,16",
-                 "--n-neg", "300", "--no-progress", "--no-box-regression",
-                 "--out", str(model)]) == 0
+    model, data = _plain_door_model(coco_dir, tmp_path)
     assert main(["fit-regression", "--model", str(model) + ".npz", "--data", data,
                  "--criterion", "mean_iou", "--out", str(tmp_path / "reg")]) == 0
     assert "aspect models with a regressor: door" in capsys.readouterr().out

@@ -933,16 +933,24 @@ def calibrate_cascade(detector: Detector, dataset: Dataset, *, recall: float = 0
         raise WorkbenchError("calibrate_cascade does not fit thin-object models (their "
                              "pyramid is of the stretched image); train the detector with "
                              "casc_recall instead")
-    gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
-    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
-    if not with_pos:
-        raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit the "
-                             f"cascade on", path=dataset.name)
-    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
-                     vp_lines=detector.options.vp_lines, layout_model=detector.layout_model)
+    gts, with_pos, images = _fitting_images(detector, dataset, layouts, n_jobs, "the cascade")
     out = fit_rejection_traces(detector, images, gts, with_pos, recall=recall, rng=rng)
     out.metadata["rejection"]["data"] = dataset.name
     return replace(out, options=replace(out.options, casc_recall=recall))
+
+
+def _fitting_images(detector: Detector, dataset: Dataset, layouts: str, n_jobs: int,
+                    what: str) -> tuple[list[_Gt], list[int], _Images]:
+    """The boxes, the images holding one, and the prepared images a trained detector's
+    post-training step (``what``: its cascade, its box regressors) fits on."""
+    gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
+    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
+    if not with_pos:
+        raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit "
+                             f"{what} on", path=dataset.name)
+    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
+                     vp_lines=detector.options.vp_lines, layout_model=detector.layout_model)
+    return gts, with_pos, images
 
 
 class ConcatDatasetIndex:
@@ -1153,12 +1161,7 @@ def _refit_regressors(detector: Detector, dataset: Dataset, options: Any, layout
     """:func:`fit_box_regression` of the models of one stretch."""
     from workbench.acf.regression import fit_detector_regressors
 
-    gts, _ = _collect_boxes(dataset, detector.classes, detector.options)
-    with_pos = [i for i, g in enumerate(gts) if any(len(v) for v in g.pos.values())]
-    if not with_pos:
-        raise WorkbenchError(f"{dataset.name} has no boxes of {detector.classes} to fit box "
-                             f"regressors on", path=dataset.name)
-    images = _Images(dataset, detector.prior, n_jobs, layouts=layouts,
-                     vp_lines=detector.options.vp_lines, layout_model=detector.layout_model)
+    gts, with_pos, images = _fitting_images(detector, dataset, layouts, n_jobs,
+                                            "box regressors")
     return fit_detector_regressors(detector, images, gts, with_pos, options=options, rng=gen,
                                    image_groups=dataset_groups(dataset))

@@ -89,35 +89,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=run_train)
 
-    c = sub.add_parser(
-        "calibrate-cascade", help="fit the soft-cascade rejection trace of a trained detector",
+    c = _post_training_parser(
+        sub, "calibrate-cascade", run_calibrate,
+        help="fit the soft-cascade rejection trace of a trained detector",
         description="Fit per-tree soft-cascade thresholds of a trained detector on labelled "
                     "images (multiple-instance pruning, docs/acf.md): the trees stay, the "
                     "cascade stops rejecting the objects of those images early.")
-    c.add_argument("--model", default=None, help=MODEL_HELP)
-    c.add_argument("--data", action="append", required=True, metavar="SPEC",
-                   help="labelled images, e.g. the training data (repeatable)")
     c.add_argument("--recall", type=float, default=0.98, metavar="R",
                    help="fraction of the boxes the cascade must keep (default 0.98)")
-    c.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
-    c.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
-    c.set_defaults(func=run_calibrate)
 
-    r = sub.add_parser(
-        "fit-regression", help="fit the box regressors of a trained detector again",
+    r = _post_training_parser(
+        sub, "fit-regression", run_fit_regression,
+        help="fit the box regressors of a trained detector again",
         description="Choose and fit each aspect model's box regressor anew on labelled images "
                     "(workbench.acf.regression, docs/acf.md): the trees and cascade stay. "
                     "Pass the training data, with its groups= rule where it has walks.")
-    r.add_argument("--model", default=None, help=MODEL_HELP)
-    r.add_argument("--data", action="append", required=True, metavar="SPEC",
-                   help="labelled images, e.g. the training data (repeatable)")
     r.add_argument("--criterion", choices=("top_hits", "mean_iou"), default="top_hits",
                    help="held-out criterion that keeps a regressor (default top_hits: the "
                         "best-scoring windows' hits at IoU 0.5)")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
-    r.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
-    r.set_defaults(func=run_fit_regression)
 
     d = sub.add_parser(
         "detect", help="detect doors/text/signs in images (JSON + annotated PNGs)",
@@ -305,6 +295,19 @@ def run_calibrate(args: argparse.Namespace) -> int:
     lows = ", ".join(f"{m.spec.label} {m.rejection.min():.2f}" for m in det.models)
     print(f"wrote {path} (lowest threshold per aspect model: {lows})")
     return 0
+
+
+def _post_training_parser(sub, name: str, func, *, help: str, description: str
+                          ) -> argparse.ArgumentParser:
+    """A command that fits one step of a trained detector on labelled images again."""
+    p = sub.add_parser(name, help=help, description=description)
+    p.add_argument("--model", default=None, help=MODEL_HELP)
+    p.add_argument("--data", action="append", required=True, metavar="SPEC",
+                   help="labelled images, e.g. the training data (repeatable)")
+    p.add_argument("--jobs", type=int, default=2, help="threads preparing images (default 2)")
+    p.add_argument("--out", required=True, metavar="MODEL", help="output path (MODEL.npz/.json)")
+    p.set_defaults(func=func)
+    return p
 
 
 def run_fit_regression(args: argparse.Namespace) -> int:
