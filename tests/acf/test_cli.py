@@ -72,6 +72,7 @@ def test_train_detect_evaluate_from_the_command_line(coco_dir, tmp_path, capsys)
     ("--n-ensemble", "0", "n_ensemble must be an integer in 1..16"),
     ("--casc-recall", "0", "--casc-recall must be in (0, 1]"),
     ("--casc-recall", "most", "--casc-recall must be in (0, 1] or none"),
+    ("--photometric-classes", "door", "--photometric-classes needs --photometric"),
 ])
 def test_out_of_range_training_option_is_a_user_error(coco_dir, tmp_path, capsys,
                                                       flag, value, message):
@@ -79,6 +80,14 @@ def test_out_of_range_training_option_is_a_user_error(coco_dir, tmp_path, capsys
                  "--classes", "door", flag, value, "--out", str(tmp_path / "m")])
     assert code == 2
     assert message in capsys.readouterr().err
+
+
+def test_photometric_classes_must_be_trained_classes(coco_dir, tmp_path, capsys):
+    code = main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
+                 "--classes", "door", "--photometric", "0.3", "--photometric-classes", "sign",
+                 "--out", str(tmp_path / "m")])
+    assert code == 2
+    assert "--photometric-classes must name classes of --classes door" in capsys.readouterr().err
 
 
 def test_detect_with_a_missing_model_is_a_user_error(tmp_path, capsys):
@@ -95,7 +104,8 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     model = tmp_path / "door"
     assert main(["train-detector", "--data", f"coco:{coco_dir / 'train' / 'annotations.json'}",
                  "--classes", "door", "--n-weak", "8,16", "--n-neg", "300", "--no-progress",
-                 "--photometric", "0.2", "--no-box-regression", "--casc-recall", "0.9",
+                 "--photometric", "0.2", "--photometric-classes", "door",
+                 "--no-box-regression", "--casc-recall", "0.9",
                  "--jitter-rotate", "30", "--n-jitter", "2", "--tree-depth", "3",
                  "--n-ensemble", "2",
                  "--thin-stretch", "3", "--thin-images", "all", "--out", str(model)]) == 0
@@ -109,6 +119,8 @@ def test_training_flags_reach_the_model(coco_dir, tmp_path, capsys):
     assert all(m.rejection is not None for m in det.models)
     command = det.metadata["command"]
     assert "--photometric 0.2" in command and "--no-box-regression" in command
+    assert det.options.photometric_classes == ("door",)
+    assert "--photometric-classes door" in command
     assert "--casc-recall 0.9" in command and "--n-jitter 2" in command
     assert "--tree-depth 3" in command and "--n-ensemble 2" in command
     # the toy doors (w/h 0.3-0.6) have no thin boxes: the option is kept, no thin models

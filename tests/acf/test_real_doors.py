@@ -120,3 +120,23 @@ def test_photometric_option_is_validated_and_saved(tmp_path):
                for a, b in zip(det.models, off.models, strict=True))
     again = load_detector(det.save(tmp_path / "ph"))
     assert again.options.photometric == 0.3
+
+
+def test_photometric_classes_change_only_those_classes_models(tmp_path):
+    ds = toy_dataset(16, classes=("door", "sign"), rng=4)
+    opts = AcfOptions(n_weak=(8, 16), n_neg=200, n_acc_neg=400, n_jitter=2)
+    off = train_detector(ds, classes=["door", "sign"], options=opts, progress=False, rng=0,
+                         n_jobs=1, box_regression=False)
+    on = train_detector(ds, classes=["door", "sign"],
+                        options=replace(opts, photometric=0.3, photometric_classes=["sign"]),
+                        progress=False, rng=0, n_jobs=1, box_regression=False)
+    same = {m.spec.label: [] for m in off.models}
+    for a, b in zip(off.models, on.models, strict=True):
+        same[a.spec.label].append(np.array_equal(a.trees.fids, b.trees.fids)
+                                  and np.array_equal(a.trees.thrs, b.trees.thrs))
+    # the door positives (drawn before the signs' in each image) are the same crops
+    assert all(same["door"]) and not all(same["sign"])
+    again = load_detector(on.save(tmp_path / "pc"))
+    assert again.options.photometric_classes == ("sign",)
+    with pytest.raises(WorkbenchError, match="photometric_classes must be None or"):
+        AcfOptions(photometric=0.3, photometric_classes=[])

@@ -208,6 +208,13 @@ class AcfOptions:
         gains ``exp(U(-a/2, a/2))`` with ``a = photometric``, the usual augmentation of
         CNN detectors (Krizhevsky et al. 2012; Redmon et al. 2016) applied to ACF's
         positives, for real photos whose exposure and white balance vary.
+    photometric_classes : tuple of str or None
+        The classes whose positives get ``photometric`` (None, the default: every
+        class). Exit signs over new walks gain from it (5 folds grouped by walk,
+        ``prior``, 12 jitters, 0.3: 0.832 -> 0.893 and 0.810 -> 0.931 for seeds 0 and 1)
+        where it was mixed on real doors (docs/acf.md, "Twenty-second session"), so a
+        door / text / sign detector for photos takes ``("sign",)``; the other
+        classes' crops get no photometric change.
     jitter_shear : float
         Slant augmentation of the jittered positives (0 = off, the default): each
         of the ``n_jitter`` crops gets its object mapped onto a parallelogram whose
@@ -341,6 +348,7 @@ class AcfOptions:
     n_jitter: int = 4
     jitter: float = 0.05
     photometric: float = 0.0
+    photometric_classes: tuple[str, ...] | None = None
     jitter_shear: float = 0.0
     jitter_rotate: float = 0.0
     min_box_px: float = 8.0
@@ -390,6 +398,12 @@ class AcfOptions:
             _check(len(self.wall_view_classes) > 0,
                    "wall_view_classes must be None or a non-empty list of class names",
                    self.wall_view_classes)
+        if self.photometric_classes is not None:
+            object.__setattr__(self, "photometric_classes",
+                               tuple(str(c) for c in self.photometric_classes))
+            _check(len(self.photometric_classes) > 0,
+                   "photometric_classes must be None or a non-empty list of class names",
+                   self.photometric_classes)
         _check(self.thin_stretch is None or (isinstance(self.thin_stretch, (int, float))
                                              and 1 < self.thin_stretch <= 8),
                "thin_stretch must be None or a number in (1, 8]", self.thin_stretch)
@@ -474,6 +488,7 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("vp_lines", False)  # files from before the option: no line channels
     data.setdefault("wall_views", False)  # files from before the option: the image only
     data.setdefault("wall_view_classes", None)  # ... and then every class in the views
+    data.setdefault("photometric_classes", None)  # files from before the option: every class
     data.setdefault("thin_stretch", None)  # files from before the option: no thin models
     data.setdefault("thin_aspect", 0.2)
     data.setdefault("thin_images", "all")  # files from before the option trained on all

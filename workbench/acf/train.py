@@ -757,6 +757,8 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
             bx = gts[i].pos[c]
             if len(bx) == 0:
                 continue
+            photometric = opts.photometric if (opts.photometric_classes is None
+                                               or c in opts.photometric_classes) else 0.0
             idx = [k for k, s in enumerate(specs) if s.label == c]
             for b, ks in zip(bx, _share_shapes([specs[k] for k in idx], bx[:, 2:],
                                                opts.shape_share), strict=True):
@@ -770,7 +772,7 @@ def _train(dataset: Dataset, classes: Sequence[str], options: AcfOptions | None,
                     for _ in range(opts.n_jitter):
                         jb = _jittered(b, opts.jitter, r)
                         fl = bool(opts.flip and r.random() < 0.5)
-                        pm = (photometric_jitter(opts.photometric, r) if opts.photometric > 0
+                        pm = (photometric_jitter(photometric, r) if photometric > 0
                               else None)
                         sh = (float(r.uniform(-opts.jitter_shear, opts.jitter_shear))
                               if opts.jitter_shear > 0 else 0.0)

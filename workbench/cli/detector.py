@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "doors, docs/acf.md; N times the training and scan time)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
                    help="photometric jitter of the jittered positives, 0..1 (default 0: off)")
+    t.add_argument("--photometric-classes", default=None, metavar="C,C",
+                   help="with --photometric: only these classes' positives, e.g. sign "
+                        "(default: every class)")
     t.add_argument("--jitter-rotate", type=float, default=0.0, metavar="DEG",
                    help="turn each jittered positive by up to DEG degrees in the image plane, "
                         "for cameras that roll (hand-held, e.g. 90; default 0: off)")
@@ -199,7 +202,9 @@ def run_train(args: argparse.Namespace) -> int:
     opts = AcfOptions(n_weak=n_weak, object_training_size=args.object_training_size,
                       n_shapes=args.n_shapes, n_neg=args.n_neg,
                       n_acc_neg=max(2 * args.n_neg, base.n_acc_neg),
-                      photometric=args.photometric, jitter_rotate=args.jitter_rotate,
+                      photometric=args.photometric,
+                      photometric_classes=_photometric_classes(args, classes),
+                      jitter_rotate=args.jitter_rotate,
                       n_jitter=base.n_jitter if args.n_jitter is None else args.n_jitter,
                       n_ensemble=base.n_ensemble if args.n_ensemble is None else args.n_ensemble,
                       casc_recall=casc_recall, filters=filters,
@@ -240,6 +245,8 @@ def run_train(args: argparse.Namespace) -> int:
         extra += f" --n-ensemble {args.n_ensemble}"
     if args.photometric:
         extra += f" --photometric {args.photometric:g}"
+    if args.photometric_classes:
+        extra += f" --photometric-classes {args.photometric_classes}"
     if args.jitter_rotate:
         extra += f" --jitter-rotate {args.jitter_rotate:g}"
     if args.casc_recall is not None:
@@ -295,6 +302,23 @@ def run_calibrate(args: argparse.Namespace) -> int:
     lows = ", ".join(f"{m.spec.label} {m.rejection.min():.2f}" for m in det.models)
     print(f"wrote {path} (lowest threshold per aspect model: {lows})")
     return 0
+
+
+def _photometric_classes(args: argparse.Namespace, classes: list[str]
+                         ) -> tuple[str, ...] | None:
+    """``--photometric-classes`` as a tuple, checked against ``--classes``."""
+    from workbench.errors import WorkbenchError
+
+    if args.photometric_classes is None:
+        return None
+    if not args.photometric:
+        raise WorkbenchError("--photometric-classes needs --photometric A (A > 0)")
+    names = tuple(c.strip() for c in args.photometric_classes.split(",") if c.strip())
+    unknown = [c for c in names if c not in classes]
+    if not names or unknown:
+        raise WorkbenchError(f"--photometric-classes must name classes of --classes "
+                             f"{','.join(classes)}, got {args.photometric_classes!r}")
+    return names
 
 
 def _post_training_parser(sub, name: str, func, *, help: str, description: str
