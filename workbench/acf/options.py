@@ -214,7 +214,8 @@ class AcfOptions:
         ``prior``, 12 jitters, 0.3: 0.832 -> 0.893 and 0.810 -> 0.931 for seeds 0 and 1)
         where it was mixed on real doors (docs/acf.md, "Twenty-second session"), so a
         door / text / sign detector for photos takes ``("sign",)``; the other
-        classes' crops get no photometric change.
+        classes' crops get no photometric change (their trees may still differ: the
+        hard-negative mining of all classes draws from one random stream).
     jitter_shear : float
         Slant augmentation of the jittered positives (0 = off, the default): each
         of the ``n_jitter`` crops gets its object mapped onto a parallelogram whose
