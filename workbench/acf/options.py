@@ -393,18 +393,13 @@ class AcfOptions:
                self.vp_lines)
         _check(isinstance(self.wall_views, bool), "wall_views must be true or false",
                self.wall_views)
-        if self.wall_view_classes is not None:
-            object.__setattr__(self, "wall_view_classes",
-                               tuple(str(c) for c in self.wall_view_classes))
-            _check(len(self.wall_view_classes) > 0,
-                   "wall_view_classes must be None or a non-empty list of class names",
-                   self.wall_view_classes)
-        if self.photometric_classes is not None:
-            object.__setattr__(self, "photometric_classes",
-                               tuple(str(c) for c in self.photometric_classes))
-            _check(len(self.photometric_classes) > 0,
-                   "photometric_classes must be None or a non-empty list of class names",
-                   self.photometric_classes)
+        for name in ("wall_view_classes", "photometric_classes"):
+            classes = getattr(self, name)
+            if classes is not None:  # a tuple of class names, as JSON gives a list
+                object.__setattr__(self, name, tuple(str(c) for c in classes))
+                _check(len(classes) > 0,
+                       f"{name} must be None or a non-empty list of class names",
+                       getattr(self, name))
         _check(self.thin_stretch is None or (isinstance(self.thin_stretch, (int, float))
                                              and 1 < self.thin_stretch <= 8),
                "thin_stretch must be None or a number in (1, 8]", self.thin_stretch)
