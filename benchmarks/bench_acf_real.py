@@ -16,12 +16,16 @@ run-wide temporary cache then keeps for the rest of the run), and ``--load-model
 DIR`` evaluates the detectors a ``--save-models DIR`` run wrote instead of training.
 ``--wall-views`` evaluates each detector (``prior`` mode) also with
 ``AcfOptions.wall_views``: the views of the walls each photo shows obliquely.
+``--variants '[{"ensemble_fusion": "mean"}, {"gate_factor": 0.5}]'`` evaluates each
+detector also with each set of detection-time option changes
+(:meth:`workbench.acf.Detector.with_options`), one row per set.
 
 Usage: ``python benchmarks/bench_acf_real.py
 [--spec "yolo:../shared/data/doordetect?classes=door&strict=0" [--spec SPEC ...]]
 [--classes door]
 [--folds 3] [--prior raw] [--acf '{"n_weak": [32, 128, 512]}'] [--extra SPEC]
-[--save-models DIR | --load-models DIR] [--casc-thr=-1,-3] [--wall-views]``
+[--save-models DIR | --load-models DIR] [--casc-thr=-1,-3] [--wall-views]
+[--variants JSON-LIST]``
 """
 
 from __future__ import annotations
@@ -55,9 +59,21 @@ def _thresholds(text: str) -> list[float]:
             f"expected numbers separated by commas, got {text!r}") from None
 
 
-def _label(thr: float | None, wall: bool) -> str:
+def _label(thr: float | None, wall: bool, variant: str = "") -> str:
     """What a printed row was evaluated with, beyond the trained detector."""
-    return ("" if thr is None else f"casc_thr {thr:g}  ") + ("wall views  " if wall else "")
+    return (("" if thr is None else f"casc_thr {thr:g}  ") + ("wall views  " if wall else "")
+            + (f"{variant}  " if variant else ""))
+
+
+def _variants(text: str) -> list[dict]:
+    """``--variants`` as a list of option dicts (JSON)."""
+    try:
+        out = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"--variants is not JSON: {e}") from None
+    if not isinstance(out, list) or not all(isinstance(v, dict) for v in out):
+        raise argparse.ArgumentTypeError("--variants must be a JSON list of objects")
+    return out
 
 
 def main() -> None:
@@ -84,6 +100,8 @@ def main() -> None:
                          "(default: the trained casc_thr)")
     ap.add_argument("--wall-views", action="store_true",
                     help="evaluate each detector also with its wall views (prior mode)")
+    ap.add_argument("--variants", default=None, metavar="JSON", type=_variants,
+                    help="also evaluate each detector with each of these option changes")
     args = ap.parse_args()
     if args.wall_views and args.prior != "prior":
         ap.error("--wall-views needs --prior prior")
@@ -97,7 +115,9 @@ def main() -> None:
           flush=True)
     thrs = args.casc_thr or [None]
     views = [False, True] if args.wall_views else [False]
-    aps = {(c, t, v): [] for c in classes for t in thrs for v in views}
+    variants = [""] + [json.dumps(v, sort_keys=True) for v in args.variants or []]
+    runs = [(t, v, x) for t in thrs for v in views for x in variants]
+    aps = {(c, *r): [] for c in classes for r in runs}
     if args.prior != "raw" and layout_cache.directory() is None:
         # one layout per image for the whole run: without it every fold's training and
         # every evaluation (one per threshold) would recover each image's layout again;
@@ -121,21 +141,22 @@ def main() -> None:
         if args.save_models:
             Path(args.save_models).mkdir(parents=True, exist_ok=True)
             det.save(Path(args.save_models) / f"fold{k}.npz")
-        for thr, wall in ((t, v) for t in thrs for v in views):
+        for thr, wall, variant in runs:
             run = det if thr is None else det.with_options(casc_thr=thr)
             run = run.with_options(wall_views=True) if wall else run
+            run = run.with_options(**json.loads(variant)) if variant else run
             out = evaluate_detector_on(run, ds.subset(te), classes)
             for c in classes:
                 r = out["per_class"][c]
-                aps[c, thr, wall].append(r["ap_voc"])
-                at = _label(thr, wall)
+                aps[c, thr, wall, variant].append(r["ap_voc"])
+                at = _label(thr, wall, variant)
                 print(f"fold {k} {c:6s} {at}AP {r['ap_voc']:.3f}  LAMR {r['lamr']:.3f}  "
                       f"max recall {max(r['recall'], default=0):.3f}  boxes {r['n_gt']}  "
                       f"{'loaded' if args.load_models else f'train {secs:.0f} s'}  "
                       f"detect {out['detect_seconds_per_image']:.2f} s/image",
                       flush=True)
-    for (c, thr, wall), v in aps.items():
-        at = _label(thr, wall)
+    for (c, thr, wall, variant), v in aps.items():
+        at = _label(thr, wall, variant)
         print(f"mean {c:6s} {at}AP {np.mean(v):.3f} ± {np.std(v):.3f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {peak:.0f} MB; load {Path('/proc/loadavg').read_text().split()[:3]}")

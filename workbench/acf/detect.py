@@ -18,6 +18,7 @@ import numpy as np
 
 from workbench.acf._kernels import scan_level_models, scan_level_models_deep
 from workbench.acf.boosting import BoostedTrees
+from workbench.acf.fusion import fuse_members
 from workbench.acf.ldcf import check_filters, decorrelate
 from workbench.acf.options import AcfOptions
 from workbench.acf.prior import (
@@ -55,6 +56,8 @@ class ShapeModel:
         a window is dropped after tree ``t`` when its running score is at most
         ``min(casc_thr, rejection[t])`` (:mod:`workbench.acf.cascade`);
         None = the constant ``casc_thr`` of the toolbox
+    member : int, the ensemble member the model was trained in (0 .. n_ensemble - 1;
+        :func:`workbench.acf.train.pooled_detector`), for ``ensemble_fusion``
     """
 
     spec: ShapeSpec
@@ -64,6 +67,7 @@ class ShapeModel:
     n_neg: int = 0
     regressor: Any = None  # workbench.acf.regression.BoxRegressor, applied before NMS
     rejection: np.ndarray | None = None
+    member: int = 0
 
 
 def nms(boxes_xywh: np.ndarray, scores: np.ndarray, *, overlap: float = 0.65,
@@ -543,14 +547,24 @@ class Detector:
             k_idx = np.concatenate(which)
             if self.prior == "prior" and conf is not None and o.gate:
                 g = gate_mask(b, conf, label)
-                b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
-            keep = nms(b, p, overlap=o.nms_overlap, max_keep=o.max_detections)
-            for i in keep:
-                if min_score is not None and p[i] < min_score:
+                if o.gate_factor == 0:
+                    b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
+                else:  # the soft gate: outside it a window's confidence counts less
+                    p = np.where(g, p, p * o.gate_factor)
+            member = np.array([self.models[k].member for k in k_idx], np.int64)
+            keep, fused = fuse_members(b, p, member, self.n_members, fusion=o.ensemble_fusion,
+                                       overlap=o.nms_overlap, max_keep=o.max_detections)
+            for i, score in zip(keep, fused, strict=True):
+                if min_score is not None and score < min_score:
                     continue
-                out.append(Box(*b[i], label=label, score=float(p[i]),
+                out.append(Box(*b[i], label=label, score=float(score),
                                extra={"acf_score": float(s[i]), "acf_model": int(k_idx[i])}))
         return out
+
+    @property
+    def n_members(self) -> int:
+        """The ensemble's size: 1 + the largest :attr:`ShapeModel.member` (1: one training)."""
+        return 1 + max((m.member for m in self.models), default=0)
 
     def save(self, path: str | Path) -> Path:
         """Write ``PATH.npz`` + ``PATH.json`` (see :mod:`workbench.acf.model_io`)."""

@@ -60,7 +60,8 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
         models.append({"label": m.spec.label, "aspect": m.spec.aspect,
                        "model_ds": list(m.spec.model_ds), "model_ds_pad": list(m.spec.model_ds_pad),
                        "calibration": list(m.calibration), "n_weak": m.trees.n_weak,
-                       "n_pos": m.n_pos, "n_neg": m.n_neg, "stretch": m.spec.stretch})
+                       "n_pos": m.n_pos, "n_neg": m.n_neg, "stretch": m.spec.stretch,
+                       "member": m.member})
         if m.rejection is not None:  # rejection trace (optional; older files have none)
             arrays[f"m{k}_rejection"] = np.asarray(m.rejection, np.float32)
         if m.regressor is not None:  # box regression (optional; older files have none)
@@ -172,6 +173,7 @@ def load_detector(path: str | Path | None = None) -> Detector:
             n_chns *= filters.shape[1]
             shrink *= 2
         models = []
+        members = _members(meta, json_path)
         for k, m in enumerate(meta["models"]):
             trees = BoostedTrees(arrays[f"m{k}_fids"], arrays[f"m{k}_thrs"], arrays[f"m{k}_hs"],
                                  arrays[f"m{k}_losses"])
@@ -196,13 +198,32 @@ def load_detector(path: str | Path | None = None) -> Detector:
                                      int(m.get("n_neg", 0)),
                                      _load_regressor(m, k, arrays, spec, n_feat, shrink,
                                                      npz_path),
-                                     rejection))
+                                     rejection, members[k]))
         return Detector(list(meta["classes"]), models, options, prior,
                         dict(meta.get("metadata", {})), filters=filters,
                         layout_model=_load_layout_model(meta, arrays, npz_path, json_path))
     except (KeyError, TypeError, ValueError) as e:
         raise WorkbenchError(f"malformed detector file (missing or bad field {e}); re-save the "
                              f"model", path=json_path) from e
+
+
+def _members(meta: dict, json_path: Path) -> list[int]:
+    """The ensemble member of each model: its ``member`` field, or for files from before
+    the field the member counts of ``metadata["ensemble"]`` (models past them, e.g. thin
+    models added after pooling, are member 0).
+    """
+    models = meta["models"]
+    if all("member" in m for m in models):
+        members = [int(m["member"]) for m in models]
+        if members and min(members) < 0:
+            raise WorkbenchError(f"model member indices must be >= 0, got {min(members)}",
+                                 path=json_path)
+        return members
+    counts = [int(e.get("n_models", 0)) for e in meta.get("metadata", {}).get("ensemble", [])]
+    if len(counts) < 2 or sum(counts) > len(models):
+        return [0] * len(models)
+    members = [j for j, n in enumerate(counts) for _ in range(n)]
+    return members + [0] * (len(models) - len(members))
 
 
 def _load_layout_model(meta: dict, arrays: dict[str, np.ndarray], npz_path: Path,

@@ -244,6 +244,12 @@ class AcfOptions:
         In ``prior`` mode, drop windows where the class cannot be
         (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps only the
         confidence channels, to measure what the gating adds.
+    gate_factor : float
+        With ``gate``: the confidence of a window outside the gate is multiplied by
+        this instead of the window being dropped (0, the default: dropped, the hard
+        gate; 1: no gate). A soft gate keeps a strong detection that a wrong layout
+        put off the wall, while weak ones fall behind those the layout allows. A
+        detection-time option; model files from before it load with 0.
     vp_lines : bool
         In ``prior`` mode, three more channels: the line segments of each vanishing
         direction (vertical, lateral, depth) drawn 2 px wide
@@ -269,6 +275,14 @@ class AcfOptions:
         times the training and the window scan; at detection the channels, pyramid
         and layout are computed once. Not with LDCF ``filters`` (each training learns
         its own).
+    ensemble_fusion : {"pool", "mean"}
+        How an ensemble's members (``n_ensemble`` > 1) make one set of boxes at
+        detection (:mod:`workbench.acf.fusion`): ``pool`` (default) runs NMS over
+        every member's windows, so a box has the confidence of the best window of any
+        member; ``mean`` runs each member's NMS, then scores each box by the mean over
+        the members of their best overlapping confidence (IoU >= 0.5; 0 where a member
+        has none) and runs NMS over those. A detection-time option; with one member
+        both are the same. Model files from before the option load with ``pool``.
     wall_views : bool
         In ``prior`` mode, detect also in a view of each wall the image shows
         obliquely: the image re-projected for a camera turned to face that wall, by
@@ -357,9 +371,11 @@ class AcfOptions:
     max_detections: int = 100
     auto_upsample: bool = True
     gate: bool = True
+    gate_factor: float = 0.0
     filters: tuple[int, int] | None = None
     vp_lines: bool = True
     n_ensemble: int = 1
+    ensemble_fusion: str = "pool"
     wall_views: bool = False
     wall_view_classes: tuple[str, ...] | None = None
     thin_stretch: float | None = None
@@ -412,6 +428,10 @@ class AcfOptions:
                "thin_shapes must be None or an integer in 1..8", self.thin_shapes)
         _check(isinstance(self.n_ensemble, int) and 1 <= self.n_ensemble <= 16,
                "n_ensemble must be an integer in 1..16", self.n_ensemble)
+        _check(isinstance(self.gate_factor, (int, float)) and 0 <= self.gate_factor <= 1,
+               "gate_factor must be a number in [0, 1]", self.gate_factor)
+        _check(self.ensemble_fusion in ("pool", "mean"),
+               "ensemble_fusion must be 'pool' or 'mean'", self.ensemble_fusion)
         _check(self.n_ensemble == 1 or self.filters is None,
                "n_ensemble > 1 needs filters None: each LDCF training learns its own filters",
                (self.n_ensemble, self.filters))
@@ -485,6 +505,8 @@ def options_from_dict(data: dict[str, Any], *, path: str | None = None) -> AcfOp
     data.setdefault("wall_views", False)  # files from before the option: the image only
     data.setdefault("wall_view_classes", None)  # ... and then every class in the views
     data.setdefault("photometric_classes", None)  # files from before the option: every class
+    data.setdefault("gate_factor", 0.0)  # files from before the option: the hard gate
+    data.setdefault("ensemble_fusion", "pool")  # files from before the option: pooled NMS
     data.setdefault("thin_stretch", None)  # files from before the option: no thin models
     data.setdefault("thin_aspect", 0.2)
     data.setdefault("thin_images", "all")  # files from before the option trained on all

@@ -653,7 +653,8 @@ def pooled_detector(members: Sequence[Detector]) -> Detector:
                             for m in members]
     metadata["train_seconds"] = round(sum(float(m.metadata.get("train_seconds") or 0)
                                           for m in members), 1)
-    return Detector(list(first.classes), [s for m in members for s in m.models], first.options,
+    models = [replace(s, member=j) for j, m in enumerate(members) for s in m.models]
+    return Detector(list(first.classes), models, first.options,
                     prior=first.prior, metadata=metadata, filters=first.filters,
                     layout_model=first.layout_model)
 
