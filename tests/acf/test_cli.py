@@ -290,3 +290,30 @@ def test_train_detector_can_take_the_annotated_layouts(tmp_path, capsys, monkeyp
     assert main(["train-detector", "--data", data, "--classes", "door", "--layouts",
                  "annotation", "--out", str(tmp_path / "raw")]) == 2
     assert "--layouts annotation needs --prior overlay or prior" in capsys.readouterr().err
+
+
+def test_gate_factor_and_fusion_flags_reach_detect(coco_dir, tmp_path, capsys):
+    from workbench.acf import load_detector
+    from workbench.datasets import load
+
+    img = load("synth:doors?n=1&seed=3&width=320&height=240")[0].image
+    write_image(tmp_path / "a.png", img)
+    shipped = load_detector()  # prior mode, three members
+    for flags, change in ((["--gate-factor", "0", "--fusion", "pool"],
+                           {"gate_factor": 0.0, "ensemble_fusion": "pool"}),
+                          (["--gate-factor", "1"], {"gate_factor": 1.0})):
+        out = tmp_path / f"det{len(flags)}"
+        assert main(["detect", str(tmp_path / "a.png"), "--out", str(out),
+                     "--min-confidence", "0", *flags]) == 0
+        got = json.loads((out / "a.json").read_text())["detections"]
+        want = shipped.with_options(**change).detect(img)
+        assert [d["bbox"] for d in got] == [[round(v, 2) for v in b.xywh] for b in want]
+        assert [d["confidence"] for d in got] == [round(b.score, 4) for b in want]
+    capsys.readouterr()
+    assert main(["detect", str(tmp_path / "a.png"), "--out", str(tmp_path / "x"),
+                 "--gate-factor", "2"]) == 2
+    assert "--gate-factor must be a number in [0, 1]" in capsys.readouterr().err
+    raw, _ = _plain_door_model(coco_dir, tmp_path)
+    assert main(["evaluate-detector", "--model", str(raw) + ".npz", "--data",
+                 f"coco:{coco_dir / 'test' / 'annotations.json'}", "--gate-factor", "0.5"]) == 2
+    assert "--gate-factor needs a model of the prior mode" in capsys.readouterr().err

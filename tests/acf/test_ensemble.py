@@ -54,12 +54,13 @@ def test_an_ensemble_keeps_the_best_window_of_any_member(trained, tmp_path):
     ds, (a, _), pooled = trained
     image = ds[0].image
     one = a.detect(image)
-    both = pooled.detect(image)
+    both = pooled.with_options(ensemble_fusion="pool").detect(image)
     assert max(b.score for b in both) >= max(b.score for b in one) - 1e-9
     assert {b.extra["acf_model"] for b in both} <= set(range(len(pooled.models)))
     again = load_detector(pooled.save(tmp_path / "ens.npz"))
     assert again.options.n_ensemble == 2 and len(again.models) == len(pooled.models)
-    got = again.detect(image)
+    assert again.options.ensemble_fusion == "mean"  # the default of new ensembles
+    got = again.with_options(ensemble_fusion="pool").detect(image)
     assert [b.xywh for b in got] == [b.xywh for b in both]
 
 

@@ -135,8 +135,9 @@ def test_each_model_knows_its_member_and_the_file_keeps_it(ensemble, tmp_path):
 
 def test_mean_fusion_scores_the_members_agreement(ensemble, toy_train):
     image = toy_train[0].image
-    pooled = ensemble.detect(image)
-    mean = ensemble.with_options(ensemble_fusion="mean").detect(image)
+    assert ensemble.options.ensemble_fusion == "mean"  # the default
+    pooled = ensemble.with_options(ensemble_fusion="pool").detect(image)
+    mean = ensemble.detect(image)
     assert pooled and mean
     # each fused confidence is a mean of two members' confidences, so at most the best
     assert max(b.score for b in mean) <= max(b.score for b in pooled) + 1e-9
@@ -144,4 +145,4 @@ def test_mean_fusion_scores_the_members_agreement(ensemble, toy_train):
     # one member alone: the same boxes under either rule
     first = replace(ensemble, models=[m for m in ensemble.models if m.member == 0])
     assert first.n_members == 1
-    assert first.with_options(ensemble_fusion="mean").detect(image) == first.detect(image)
+    assert first.detect(image) == first.with_options(ensemble_fusion="pool").detect(image)

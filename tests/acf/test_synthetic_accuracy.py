@@ -110,12 +110,13 @@ def test_gate_option_switches_the_gating_off_with_the_same_detector():
     img = ds.image(0)
     ceiling = np.zeros(img.shape[:2] + (6,), np.float32)
     ceiling[..., 4] = 1.0  # everything is ceiling: no door can be there
-    assert det.detect(img, layout=ceiling) == []
+    assert det.options.gate_factor == 0.25  # the soft gate by default
+    assert det.with_options(gate_factor=0.0).detect(img, layout=ceiling) == []  # the hard gate
     ungated = det.with_options(gate=False).detect(img, layout=ceiling)
     assert len(ungated) > 0
     # the soft gate: every window is outside it, so the ungated boxes at a fraction of
     # their confidence (a uniform factor leaves the NMS order as it was)
-    soft = det.with_options(gate_factor=0.25).detect(img, layout=ceiling)
+    soft = det.detect(img, layout=ceiling)
     assert [b.xywh for b in soft] == [b.xywh for b in ungated]
     assert [b.score for b in soft] == pytest.approx([0.25 * b.score for b in ungated])
     assert det.with_options(gate_factor=1.0).detect(img, layout=ceiling) == ungated

@@ -142,7 +142,9 @@ def test_prior_mode_uses_the_layout_channels_and_gating(toy_with_layouts):
     assert n_feat < 16 * np.prod(np.array(det.models[0].spec.model_ds_pad) // 4)
     img = lds.image(0)
     all_ceiling = np.full(img.shape[:2], 5, np.uint8)
-    assert det.detect(img, layout=all_ceiling) == []  # no door on a ceiling
+    # no door on a ceiling: dropped by the hard gate, a quarter of the confidence by the soft
+    assert det.with_options(gate_factor=0.0).detect(img, layout=all_ceiling) == []
+    assert all(b.score <= 0.25 for b in det.detect(img, layout=all_ceiling))
     assert isinstance(det.detect(img, layout=lds.annotation(0).layout), list)
 
 

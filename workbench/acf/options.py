@@ -246,10 +246,14 @@ class AcfOptions:
         confidence channels, to measure what the gating adds.
     gate_factor : float
         With ``gate``: the confidence of a window outside the gate is multiplied by
-        this instead of the window being dropped (0, the default: dropped, the hard
-        gate; 1: no gate). A soft gate keeps a strong detection that a wrong layout
-        put off the wall, while weak ones fall behind those the layout allows. A
-        detection-time option; model files from before it load with 0.
+        this instead of the window being dropped (0: dropped, the hard gate of the
+        first sessions; 1: no gate). The soft gate (0.25) keeps a strong detection
+        that a wrong layout put off the wall, while weak ones fall behind those the
+        layout allows. Recovered layouts, ``prior``, hard -> 0.25: rendered doors
+        fully visible 0.955 -> 0.969 (gate off 0.972), partially visible 0.862 ->
+        0.868 (0.878); real doors, 3 folds, the shipped recipe 0.284 -> 0.290 (gate
+        off 0.282); 0.1, 0.25 and 0.5 scored alike (docs/acf.md, "Twenty-third
+        session"). A detection-time option; model files from before it load with 0.
     vp_lines : bool
         In ``prior`` mode, three more channels: the line segments of each vanishing
         direction (vertical, lateral, depth) drawn 2 px wide
@@ -265,7 +269,7 @@ class AcfOptions:
     n_ensemble : int
         Boosted classifiers trained per aspect model, each with its own random
         stream (seeds ``rng``, ``rng + 1``, ...: its own feature subsets, jitter and
-        negatives) and pooled at detection, where NMS keeps the best window of any
+        negatives) and fused at detection by ``ensemble_fusion``
         (1 = one, the toolbox's). With the few hundred boxes of a real set one
         training's trees depend much on its seed, and the pooled members average that
         out: real doors, 3-fold, ``prior``, ``n_jitter`` 12, three members AP 0.271 /
@@ -277,12 +281,16 @@ class AcfOptions:
         its own).
     ensemble_fusion : {"pool", "mean"}
         How an ensemble's members (``n_ensemble`` > 1) make one set of boxes at
-        detection (:mod:`workbench.acf.fusion`): ``pool`` (default) runs NMS over
-        every member's windows, so a box has the confidence of the best window of any
-        member; ``mean`` runs each member's NMS, then scores each box by the mean over
-        the members of their best overlapping confidence (IoU >= 0.5; 0 where a member
-        has none) and runs NMS over those. A detection-time option; with one member
-        both are the same. Model files from before the option load with ``pool``.
+        detection (:mod:`workbench.acf.fusion`): ``pool`` runs NMS over every member's
+        windows, so a box has the confidence of the best window of any member;
+        ``mean`` (default) runs each member's NMS, then scores each box by the mean
+        over the members of their best overlapping confidence (IoU >= 0.5; 0 where a
+        member has none) and runs NMS over those. Three members, pool -> mean: real
+        doors, 3 folds, 0.284 -> 0.293 (every fold up); exit signs over walks with
+        the photometric jitter 0.890 -> 0.898, without it 0.863 -> 0.854 (fold 0, a
+        sign one member finds, 0.70 -> 0.59) (docs/acf.md, "Twenty-third session").
+        A detection-time option; with one member both are the same. Model files from
+        before the option load with ``pool``.
     wall_views : bool
         In ``prior`` mode, detect also in a view of each wall the image shows
         obliquely: the image re-projected for a camera turned to face that wall, by
@@ -371,11 +379,11 @@ class AcfOptions:
     max_detections: int = 100
     auto_upsample: bool = True
     gate: bool = True
-    gate_factor: float = 0.0
+    gate_factor: float = 0.25
     filters: tuple[int, int] | None = None
     vp_lines: bool = True
     n_ensemble: int = 1
-    ensemble_fusion: str = "pool"
+    ensemble_fusion: str = "mean"
     wall_views: bool = False
     wall_view_classes: tuple[str, ...] | None = None
     thin_stretch: float | None = None

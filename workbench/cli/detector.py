@@ -118,20 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "with 'Confidence = 0.9' labels.")
     d.add_argument("images", nargs="+", metavar="IMAGE")
     d.add_argument("--model", default=None, help=MODEL_HELP)
-    d.add_argument("--casc-thr", type=float, default=None, metavar="T",
-                   help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
-                        "more windows: higher recall, slower detection (docs/acf.md)")
-    d.add_argument("--casc-margin", type=float, default=None, metavar="M",
-                   help="lower the model's fitted rejection trace by M at detection (default: "
-                        "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
-                        "(docs/acf.md, 'Recall of signs and text plates')")
-    d.add_argument("--wall-views", action="store_true",
-                   help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
-                        "session')")
-    d.add_argument("--wall-view-classes", default=None, metavar="CLASSES",
-                   help="with --wall-views: only these classes in the views, e.g. text,sign "
-                        "(default: every class; docs/acf.md, 'Twelfth session')")
+    _detection_flags(d)
     d.add_argument("--out", required=True, metavar="DIR")
     d.add_argument("--min-confidence", type=float, default=0.5, metavar="P",
                    help="boxes drawn and written at or above this confidence (default 0.5)")
@@ -140,20 +127,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser(
         "evaluate-detector", help="AP (VOC, COCO, MATLAB) and LAMR of a detector on a data set")
     e.add_argument("--model", default=None, help=MODEL_HELP)
-    e.add_argument("--casc-thr", type=float, default=None, metavar="T",
-                   help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
-                        "more windows: higher recall, slower detection (docs/acf.md)")
-    e.add_argument("--casc-margin", type=float, default=None, metavar="M",
-                   help="lower the model's fitted rejection trace by M at detection (default: "
-                        "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
-                        "(docs/acf.md, 'Recall of signs and text plates')")
-    e.add_argument("--wall-views", action="store_true",
-                   help="prior-mode models: detect also in a view facing each wall seen "
-                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
-                        "session')")
-    e.add_argument("--wall-view-classes", default=None, metavar="CLASSES",
-                   help="with --wall-views: only these classes in the views, e.g. text,sign "
-                        "(default: every class; docs/acf.md, 'Twelfth session')")
+    _detection_flags(e)
     e.add_argument("--data", action="append", required=True, metavar="SPEC")
     e.add_argument("--iou", type=float, default=0.5)
     e.add_argument("--against", default=None, metavar="MODEL",
@@ -354,14 +328,50 @@ def run_fit_regression(args: argparse.Namespace) -> int:
     return 0
 
 
+def _detection_flags(p: argparse.ArgumentParser) -> None:
+    """The detection-time options of ``detect`` and ``evaluate-detector``."""
+    p.add_argument("--casc-thr", type=float, default=None, metavar="T",
+                   help="soft-cascade threshold (default: the model's, Dollar's -1); lower keeps "
+                        "more windows: higher recall, slower detection (docs/acf.md)")
+    p.add_argument("--casc-margin", type=float, default=None, metavar="M",
+                   help="lower the model's fitted rejection trace by M at detection (default: "
+                        "the model's, 0); e.g. 4 or 8 recovers rejected signs, slower "
+                        "(docs/acf.md, 'Recall of signs and text plates')")
+    p.add_argument("--wall-views", action="store_true",
+                   help="prior-mode models: detect also in a view facing each wall seen "
+                        "obliquely (doors on side walls; slower; docs/acf.md, 'Eleventh "
+                        "session')")
+    p.add_argument("--wall-view-classes", default=None, metavar="CLASSES",
+                   help="with --wall-views: only these classes in the views, e.g. text,sign "
+                        "(default: every class; docs/acf.md, 'Twelfth session')")
+    p.add_argument("--gate-factor", type=float, default=None, metavar="F",
+                   help="prior-mode models: multiply the confidence of a box the layout puts "
+                        "where its class cannot be by F in [0, 1] (0: drop it, the hard gate; "
+                        "default: the model's; docs/acf.md, 'Twenty-third session')")
+    p.add_argument("--fusion", choices=("pool", "mean"), default=None,
+                   help="ensemble models: pool the members' windows by NMS, or score each box "
+                        "by the members' mean confidence (default: the model's)")
+
+
 def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None,
-                  wall_views: bool = False, wall_view_classes: str | None = None):
-    """The detector at another soft-cascade operating point (``None``: as trained).
+                  wall_views: bool = False, wall_view_classes: str | None = None,
+                  gate_factor: float | None = None, fusion: str | None = None):
+    """The detector with the detection-time options of :func:`_detection_flags` changed
+    (``None``: as saved).
 
     ``wall_views`` turns the views on; ``wall_view_classes`` ("text,sign") limits them
     to those classes.
     """
     change: dict = {}
+    if gate_factor is not None:
+        if detector.prior != "prior":
+            raise WorkbenchError(f"--gate-factor needs a model of the prior mode; this one is "
+                                 f"{detector.prior!r}")
+        if not (np.isfinite(gate_factor) and 0 <= gate_factor <= 1):
+            raise WorkbenchError(f"--gate-factor must be a number in [0, 1], got {gate_factor}")
+        change["gate_factor"] = float(gate_factor)
+    if fusion is not None:
+        change["ensemble_fusion"] = fusion
     if wall_view_classes is not None and not wall_views:
         raise WorkbenchError("--wall-view-classes needs --wall-views")
     if wall_views:
@@ -394,7 +404,7 @@ def run_detect(args: argparse.Namespace) -> int:
     from workbench.imageio import read_image, write_image
 
     det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
-                        args.wall_views, args.wall_view_classes)
+                        args.wall_views, args.wall_view_classes, args.gate_factor, args.fusion)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.images:
@@ -416,7 +426,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
     def cascade(d):
         return _with_cascade(d, args.casc_thr, args.casc_margin, args.wall_views,
-                             args.wall_view_classes)
+                             args.wall_view_classes, args.gate_factor, args.fusion)
 
     det = cascade(load_detector(args.model))
     other = cascade(load_detector(args.against)) if args.against else None

@@ -163,7 +163,9 @@ def _scene_section(rows: dict[str, Any]) -> list[Any]:
         figs.append(Figure(title, curves_figure(case, curves), f"scene_{case}"))
     lead = ("The thesis reports only its 'scene analysis' (overlay) rows and the raw "
             "baseline for fully visible doors (fig. 6.6); 'prior' is ours: surface-label "
-            "confidences as channels and windows gated to walls. The findings also give "
+            "confidences as channels and windows gated to walls (softly: a window where the "
+            "layout says the class cannot be keeps a quarter of its confidence). The "
+            "findings also give "
             "what the gate adds: the same prior detector evaluated without it.")
     table.note = " ".join(n for n in (lead, CI_NOTE, _thin_note(rows), _views_note(rows),
                                       _aim_note(rows), _true_note(rows),
