@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from workbench.acf import AcfOptions, load_detector, train_detector
 from workbench.acf.detect import nms
-from workbench.acf.fusion import fuse_members, iou_matrix
+from workbench.acf.fusion import fuse_members
 from workbench.errors import WorkbenchError
 
 SMALL = AcfOptions(n_weak=(4, 8), n_neg=100, n_acc_neg=200, n_jitter=1)
@@ -87,17 +87,6 @@ def test_agreement_outranks_one_members_higher_box():
     assert fused == pytest.approx([0.5, 0.3])  # (0.5 + 0.6 + 0.4) / 3 and 0.9 / 3
     keep, _ = fuse_members(b, p, np.array([0, 1, 2, 2]), 3, fusion="pool")
     assert keep[0] == 3
-
-
-def test_iou_matrix_against_the_written_out_iou():
-    rng = np.random.default_rng(0)
-    a = np.c_[rng.uniform(0, 50, (7, 2)), rng.uniform(1, 30, (7, 2))]
-    b = np.c_[rng.uniform(0, 50, (5, 2)), rng.uniform(1, 30, (5, 2))]
-    got = iou_matrix(a, b)
-    assert got.shape == (7, 5)
-    assert got == pytest.approx(np.array([[_iou(x, y) for y in b] for x in a]))
-    assert np.diag(iou_matrix(a, a)) == pytest.approx(1.0)
-    assert iou_matrix(np.zeros((0, 4)), b).shape == (0, 5)
 
 
 def test_bad_fusion_input_is_refused():

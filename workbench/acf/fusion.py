@@ -26,30 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.errors import WorkbenchError
+from workbench.metrics.boxes import iou_matrix
 
-__all__ = ["FUSIONS", "fuse_members", "iou_matrix"]
+__all__ = ["FUSIONS", "fuse_members"]
 
 FUSIONS = ("pool", "mean")
-
-
-def iou_matrix(a_xywh: np.ndarray, b_xywh: np.ndarray) -> np.ndarray:
-    """Intersection over union of every box of ``a`` with every box of ``b``.
-
-    Examples
-    --------
-    >>> a = np.array([[0, 0, 10, 10]], float)
-    >>> iou_matrix(a, np.array([[0, 0, 10, 10], [5, 0, 10, 10], [20, 0, 5, 5]], float))
-    array([[1.        , 0.33333333, 0.        ]])
-    """
-    a = np.asarray(a_xywh, float).reshape(-1, 4)
-    b = np.asarray(b_xywh, float).reshape(-1, 4)
-    iw = (np.minimum(a[:, None, 0] + a[:, None, 2], b[None, :, 0] + b[None, :, 2])
-          - np.maximum(a[:, None, 0], b[None, :, 0]))
-    ih = (np.minimum(a[:, None, 1] + a[:, None, 3], b[None, :, 1] + b[None, :, 3])
-          - np.maximum(a[:, None, 1], b[None, :, 1]))
-    inter = np.clip(iw, 0, None) * np.clip(ih, 0, None)
-    union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None, :] - inter
-    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
 def fuse_members(boxes_xywh: np.ndarray, scores: np.ndarray, member: np.ndarray,
