@@ -93,7 +93,7 @@ def save_detector(detector: Detector, path: str | Path) -> Path:
 #: ``workbench detect --model NAME``. Their commands and data are in their JSON.
 SHIPPED_MODELS: dict[str, str] = {
     "default": "doors, text plates and signs; the layout prior with line channels, three "
-               "pooled members (a layout recovered per image, about 0.2 s at 640 x 480)",
+               "voting members (a layout recovered per image, about 0.2 s at 640 x 480)",
     "fast": "doors, text plates and signs; raw images (the speed benchmark's model, "
             "0.3x HOG)",
 }
