@@ -95,6 +95,8 @@ def test_bad_fusion_input_is_refused():
         fuse_members(b, p, np.array([0, 1]), 2, fusion="max")
     with pytest.raises(WorkbenchError, match="one score and member per box"):
         fuse_members(b, p[:1], np.array([0, 1]), 2)
+    with pytest.raises(WorkbenchError, match="at least one member"):
+        fuse_members(b, p, np.array([0, 0]), 0)
     with pytest.raises(WorkbenchError, match="member indices"):
         fuse_members(b, p, np.array([0, 2]), 2)
     with pytest.raises(WorkbenchError, match="ensemble_fusion"):
@@ -120,6 +122,12 @@ def test_each_model_knows_its_member_and_the_file_keeps_it(ensemble, tmp_path):
         del m["member"]
     path.with_suffix(".json").write_text(json.dumps(meta))
     assert [m.member for m in load_detector(path).models] == [m.member for m in ensemble.models]
+    for m in meta["models"]:
+        m["member"] = -1
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(WorkbenchError, match="member indices must be >= 0") as e:
+        load_detector(path)
+    assert "ens.json" in str(e.value)  # the file is named
 
 
 def test_mean_fusion_scores_the_members_agreement(ensemble, toy_train):

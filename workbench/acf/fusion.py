@@ -72,6 +72,8 @@ def fuse_members(boxes_xywh: np.ndarray, scores: np.ndarray, member: np.ndarray,
 
     if fusion not in FUSIONS:
         raise WorkbenchError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
+    if n_members < 1:
+        raise WorkbenchError(f"an ensemble has at least one member, got n_members={n_members}")
     b = np.asarray(boxes_xywh, float).reshape(-1, 4)
     p = np.asarray(scores, float).reshape(-1)
     member = np.asarray(member, np.int64).reshape(-1)

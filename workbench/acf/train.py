@@ -621,11 +621,15 @@ def member_seeds(rng: int | np.random.Generator | None, n: int) -> list[Any]:
 def pooled_detector(members: Sequence[Detector]) -> Detector:
     """One detector holding the aspect models of every member of an ensemble.
 
-    Detection scans all of them on the one channel pyramid, and the per-class NMS
-    keeps the best window of any member (each member's confidences are calibrated on
-    its own training scores, so they compare). The options, pyramid lambdas and
-    provenance are the first member's; ``metadata["ensemble"]`` lists each member's
-    seed, models and training time, and ``train_seconds`` is their sum.
+    Detection scans all of them on the one channel pyramid, and
+    ``AcfOptions.ensemble_fusion`` makes one set of boxes per class from the members'
+    windows (:mod:`workbench.acf.fusion`: the members vote, or NMS keeps the best window
+    of any; each member's confidences are calibrated on its own training scores, so they
+    compare). Each model records its member (``ShapeModel.member``). The options,
+    pyramid lambdas and provenance are the first member's; ``metadata["ensemble"]``
+    lists each member's seed, models and training time, and ``train_seconds`` is their
+    sum. Thin-object models added after pooling (``thin_stretch``) are one training
+    shared by the members and count as member 0's.
 
     Raises
     ------
