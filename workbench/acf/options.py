@@ -241,9 +241,9 @@ class AcfOptions:
         model window (True): small text plates at 320 x 240 are otherwise never
         found. Off, or with ``n_oct_up`` already 1, the pyramid options are kept.
     gate : bool
-        In ``prior`` mode, drop windows where the class cannot be
-        (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps only the
-        confidence channels, to measure what the gating adds.
+        In ``prior`` mode, drop or down-weight (``gate_factor``) windows where the
+        class cannot be (:func:`~workbench.acf.prior.gate_mask`) (True); False keeps
+        only the confidence channels, to measure what the gating adds.
     gate_factor : float
         With ``gate``: the confidence of a window outside the gate is multiplied by
         this instead of the window being dropped (0: dropped, the hard gate of the

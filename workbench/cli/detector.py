@@ -51,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="jittered copies of each positive box (default 4; 12 helps small "
                         "labelled sets such as real doors, docs/acf.md)")
     t.add_argument("--n-ensemble", type=int, default=None, metavar="N",
-                   help="boosted classifiers per aspect model, each with its own seed, pooled "
+                   help="boosted classifiers per aspect model, each with its own seed, voting "
                         "at detection (default 1; 3 helps small labelled sets such as real "
                         "doors, docs/acf.md; N times the training and scan time)")
     t.add_argument("--photometric", type=float, default=0.0, metavar="A",
@@ -353,7 +353,7 @@ def _detection_flags(p: argparse.ArgumentParser) -> None:
                         "by the members' mean confidence (default: the model's)")
 
 
-def _with_cascade(detector, casc_thr: float | None, casc_margin: float | None = None,
+def _with_detection_options(detector, casc_thr: float | None, casc_margin: float | None = None,
                   wall_views: bool = False, wall_view_classes: str | None = None,
                   gate_factor: float | None = None, fusion: str | None = None):
     """The detector with the detection-time options of :func:`_detection_flags` changed
@@ -403,7 +403,7 @@ def run_detect(args: argparse.Namespace) -> int:
     from workbench.fileio import atomic_write_json
     from workbench.imageio import read_image, write_image
 
-    det = _with_cascade(load_detector(args.model), args.casc_thr, args.casc_margin,
+    det = _with_detection_options(load_detector(args.model), args.casc_thr, args.casc_margin,
                         args.wall_views, args.wall_view_classes, args.gate_factor, args.fusion)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -425,7 +425,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from workbench.acf.evaluate import evaluate_detector
 
     def cascade(d):
-        return _with_cascade(d, args.casc_thr, args.casc_margin, args.wall_views,
+        return _with_detection_options(d, args.casc_thr, args.casc_margin, args.wall_views,
                              args.wall_view_classes, args.gate_factor, args.fusion)
 
     det = cascade(load_detector(args.model))
