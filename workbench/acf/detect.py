@@ -523,6 +523,8 @@ class Detector:
                                         casc_thr=o.casc_thr, cache=cache,
                                         casc_margin=o.casc_margin)
             scans.update(zip(idx, found, strict=True))
+        members = np.array([m.member for m in self.models], np.int64)  # per model, once
+        n_members = 1 + int(members.max(initial=0))
         for label in self.classes:
             boxes, raw, conf_s, which = [], [], [], []
             for k, m in enumerate(self.models):
@@ -551,8 +553,7 @@ class Detector:
                     b, s, p, k_idx = b[g], s[g], p[g], k_idx[g]
                 else:  # the soft gate: outside it a window's confidence counts less
                     p = np.where(g, p, p * o.gate_factor)
-            member = np.array([self.models[k].member for k in k_idx], np.int64)
-            keep, fused = fuse_members(b, p, member, self.n_members, fusion=o.ensemble_fusion,
+            keep, fused = fuse_members(b, p, members[k_idx], n_members, fusion=o.ensemble_fusion,
                                        overlap=o.nms_overlap, max_keep=o.max_detections)
             for i, score in zip(keep, fused, strict=True):
                 if min_score is not None and score < min_score:

@@ -17,6 +17,7 @@ import difflib
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
+from workbench.acf.fusion import FUSIONS
 from workbench.errors import WorkbenchError
 
 __all__ = ["ChannelOptions", "PyramidOptions", "AcfOptions", "PRIOR_MODES", "options_from_dict"]
@@ -438,7 +439,7 @@ class AcfOptions:
                "n_ensemble must be an integer in 1..16", self.n_ensemble)
         _check(isinstance(self.gate_factor, (int, float)) and 0 <= self.gate_factor <= 1,
                "gate_factor must be a number in [0, 1]", self.gate_factor)
-        _check(self.ensemble_fusion in ("pool", "mean"),
+        _check(self.ensemble_fusion in FUSIONS,
                "ensemble_fusion must be 'pool' or 'mean'", self.ensemble_fusion)
         _check(self.n_ensemble == 1 or self.filters is None,
                "n_ensemble > 1 needs filters None: each LDCF training learns its own filters",

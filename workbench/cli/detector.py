@@ -281,17 +281,19 @@ def run_calibrate(args: argparse.Namespace) -> int:
 def _photometric_classes(args: argparse.Namespace, classes: list[str]
                          ) -> tuple[str, ...] | None:
     """``--photometric-classes`` as a tuple, checked against ``--classes``."""
-    from workbench.errors import WorkbenchError
-
     if args.photometric_classes is None:
         return None
     if not args.photometric:
         raise WorkbenchError("--photometric-classes needs --photometric A (A > 0)")
-    names = tuple(c.strip() for c in args.photometric_classes.split(",") if c.strip())
-    unknown = [c for c in names if c not in classes]
-    if not names or unknown:
-        raise WorkbenchError(f"--photometric-classes must name classes of --classes "
-                             f"{','.join(classes)}, got {args.photometric_classes!r}")
+    return _class_names(args.photometric_classes, classes, "--photometric-classes",
+                        f"--classes {','.join(classes)}")
+
+
+def _class_names(text: str, classes: list[str], flag: str, owner: str) -> tuple[str, ...]:
+    """A flag's comma-separated class names ("text,sign"), each one of ``classes``."""
+    names = tuple(c.strip() for c in text.split(",") if c.strip())
+    if not names or set(names) - set(classes):
+        raise WorkbenchError(f"{flag} must name classes of {owner}, got {text!r}")
     return names
 
 
@@ -348,7 +350,7 @@ def _detection_flags(p: argparse.ArgumentParser) -> None:
                    help="prior-mode models: multiply the confidence of a box the layout puts "
                         "where its class cannot be by F in [0, 1] (0: drop it, the hard gate; "
                         "default: the model's; docs/acf.md, 'Twenty-third session')")
-    p.add_argument("--fusion", choices=("pool", "mean"), default=None,
+    p.add_argument("--fusion", choices=("pool", "mean"), default=None,  # acf.fusion.FUSIONS
                    help="ensemble models: pool the members' windows by NMS, or score each box "
                         "by the members' mean confidence (default: the model's)")
 
@@ -380,12 +382,9 @@ def _with_detection_options(detector, casc_thr: float | None, casc_margin: float
                                  f"{detector.prior!r}")
         change["wall_views"] = True
     if wall_view_classes is not None:
-        names = tuple(c.strip() for c in wall_view_classes.split(",") if c.strip())
-        unknown = sorted(set(names) - set(detector.classes))
-        if unknown or not names:
-            raise WorkbenchError(f"--wall-view-classes must name classes of the model "
-                                 f"({', '.join(detector.classes)}), got {wall_view_classes!r}")
-        change["wall_view_classes"] = names
+        change["wall_view_classes"] = _class_names(
+            wall_view_classes, detector.classes, "--wall-view-classes",
+            f"the model ({', '.join(detector.classes)})")
     if casc_thr is not None:
         if not np.isfinite(casc_thr):
             raise WorkbenchError(f"--casc-thr must be a finite number, got {casc_thr}")
